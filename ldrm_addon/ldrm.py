@@ -1,0 +1,96 @@
+"""LDRM frames: Perlin noise of (direction, time) -> heat -> colour, on the cube atlas (paper sections 4, 5.2).
+
+For each atlas texel with light-local direction d and time t = frame / fps:
+
+    n      = fBm4(d * frequency, t * speed)                    noise over the sphere and time (section 5.2)
+    heat   = 0.5 + 0.5 * tanh(contrast * n + bias)             smooth, strictly inside (0, 1)
+    colour = blackbody(t_min + heat * (t_max - t_min))         unit luminance (the paper's colour LUT, Fig. 7)
+    I      = (1 - depth) + depth * heat ** gamma               brightness of that direction
+    L      = I * colour * level(t) / mean_Omega(I)             energy-preserving radiance
+
+``mean_Omega`` is the solid-angle-weighted mean over the sphere (cube texels do not subtend equal solid angles),
+so the map's mean luminance equals ``level(t)`` every frame: switching LDRM on keeps the lamp's average power and
+the flicker only redistributes it. ``level(t) = max(0, 1 + flicker * fBm4(c, t * flicker_speed))`` is an optional
+global flicker of that mean. Frame N depends only on the parameters and N.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .blackbody import BlackbodyTable, LUMINANCE_REC709
+from .cubemap import CubeLayout
+from .params import LdrmParams
+from .perlin import ImprovedNoise, TimeSlicedFbm4
+
+__all__ = ["LdrmGenerator", "HALF_MAX"]
+
+HALF_MAX = 65504.0  # largest finite float16: frames are written as half-float EXR
+# The global flicker level samples the same 4D noise far from the unit sphere's lattice cells, so it is
+# independent of the directional pattern.
+_LEVEL_POINT = (37.1, -11.3, 5.7)
+_LEVEL_OCTAVES = 2
+
+
+class LdrmGenerator:
+    """Computes LDRM frames for one parameter set; reuse it for every frame of a bake (it caches noise layers).
+
+    Examples
+    --------
+    >>> g = LdrmGenerator(LdrmParams(size=8))
+    >>> rgb = g.frame(1)
+    >>> rgb.shape, rgb.dtype
+    ((20, 30, 3), dtype('float32'))
+    """
+
+    def __init__(self, params: LdrmParams):
+        self.params = p = params
+        self.layout = CubeLayout(p.size, p.border)
+        dirs = self.layout.texel_directions()
+        self.noise = ImprovedNoise(p.seed)
+        # float32: pixels; the lattice split is done in float64 inside the noise, so large times stay exact.
+        self._fbm = TimeSlicedFbm4(self.noise, dirs * p.frequency, p.octaves, p.lacunarity, p.gain, np.float32)
+        w = self.layout.solid_angle_weights()
+        self._weights = (w / w.sum()).astype(np.float64)
+        self.table = BlackbodyTable(p.t_min, p.t_max)
+
+    def time(self, frame: int) -> float:
+        return float(frame) / self.params.fps
+
+    def heat(self, frame: int) -> NDArray[np.float32]:
+        """Heat in [0, 1] per atlas texel (before colour and normalisation)."""
+        p = self.params
+        n = self._fbm(self.time(frame) * p.speed)
+        return (0.5 + 0.5 * np.tanh(np.float32(p.contrast) * n + np.float32(p.bias))).astype(np.float32)
+
+    def level(self, frame: int) -> float:
+        """Global flicker level: the target mean luminance of the frame."""
+        p = self.params
+        if p.flicker == 0.0:
+            return 1.0
+        n = self.noise.fbm4(*_LEVEL_POINT, self.time(frame) * p.flicker_speed, octaves=_LEVEL_OCTAVES)
+        return max(0.0, 1.0 + p.flicker * float(n))
+
+    def frame(self, frame: int) -> NDArray[np.float32]:
+        """Linear Rec.709 radiance, shape (height, width, 3), float32, finite and within the half-float range."""
+        p = self.params
+        heat = self.heat(frame)
+        intensity = np.float32(1.0 - p.depth) + np.float32(p.depth) * heat ** np.float32(p.gamma)
+        level = self.level(frame)
+        if p.energy_preserving:
+            mean = float(np.sum(self._weights * intensity))
+            # Only depth = 1 with every direction at heat 0 can make the mean vanish; then fall back to uniform.
+            scale = level / mean if mean > 1e-30 else 0.0
+            if scale == 0.0 and level > 0.0:
+                intensity = np.ones_like(intensity)
+                scale = level
+        else:
+            scale = level
+        rgb = self.table(heat) * (intensity * np.float32(scale))[..., None]
+        return np.clip(rgb, 0.0, HALF_MAX, out=rgb)
+
+    def mean_luminance(self, rgb: NDArray) -> float:
+        """Solid-angle-weighted mean luminance of a frame (interior texels only)."""
+        y = rgb.astype(np.float64) @ LUMINANCE_REC709
+        return float(np.sum(self._weights * y))
