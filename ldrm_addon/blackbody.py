@@ -27,11 +27,9 @@ from numpy.typing import ArrayLike, DTypeLike, NDArray
 from . import validate
 from .errors import BakeIOError, ParameterError
 
-__all__ = [
-    "H_PLANCK", "C_LIGHT", "K_BOLTZMANN", "C1", "C2", "LUMINANCE_REC709", "D65_XY", "REC709_PRIMARIES_XY",
-    "REC709_TO_XYZ", "XYZ_TO_REC709", "load_cmf", "planck", "blackbody_xyz", "blackbody_xy",
-    "blackbody_rec709", "rgb_to_xy", "BlackbodyTable",
-]
+__all__ = ["H_PLANCK", "C_LIGHT", "K_BOLTZMANN", "C1", "C2", "LUMINANCE_REC709", "D65_XY", "REC709_TO_XYZ",
+           "XYZ_TO_REC709", "load_cmf", "planck", "blackbody_xyz", "blackbody_xy", "blackbody_rec709",
+           "rgb_to_xy", "BlackbodyTable"]
 
 H_PLANCK = 6.62607015e-34  # J s, exact since the 2019 SI redefinition
 C_LIGHT = 299792458.0  # m s^-1, exact
@@ -40,7 +38,7 @@ K_BOLTZMANN = 1.380649e-23  # J K^-1, exact
 #: First radiation constant for spectral radiance, 2 h c^2 = 1.191042972e-16 W m^2 sr^-1.
 C1 = 2.0 * H_PLANCK * C_LIGHT**2
 #: Second radiation constant h c / k_B in m K. The exact quotient is 1.438776877e-2; the 8-digit value is the
-#: one the project's reference chromaticities were measured with (relative difference 9e-10, invisible).
+#: one the project's reference chromaticities were measured with (relative difference 1.6e-8, invisible).
 C2 = 1.4387769e-2
 
 #: Rec. 709 luma weights (the Y row of the Rec. 709 -> XYZ matrix, rounded as BT.709 publishes it).
@@ -82,15 +80,8 @@ _read_only(LUMINANCE_REC709), _read_only(D65_XY), _read_only(REC709_PRIMARIES_XY
 
 @functools.lru_cache(maxsize=1)
 def load_cmf() -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Return the CIE 1931 2-degree colour-matching functions.
-
-    Returns
-    -------
-    wavelengths : NDArray[float64], shape (471,)
-        360 to 830 nm in 1 nm steps.
-    cmf : NDArray[float64], shape (471, 3)
-        x-bar, y-bar, z-bar. Both arrays are cached and read-only.
-    """
+    """CIE 1931 2-degree colour-matching functions: wavelengths in nm, shape (471,), 360 to 830 in 1 nm
+    steps, and x-bar, y-bar, z-bar, shape (471, 3). Both float64, cached and read-only."""
     try:
         lines = [ln for ln in _CMF_FILE.read_text(encoding="utf-8").splitlines()
                  if ln.strip() and not ln.lstrip().startswith("#")]
@@ -110,7 +101,7 @@ def _as_float_array(name: str, value: ArrayLike) -> NDArray[np.float64]:
     try:
         return np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:
-        raise ParameterError(f"{name} must be a real number or an array of them, got {value!r}") from exc
+        raise ParameterError(f"{name} must be a real number or an array of them, got {value!r:.80}") from exc
 
 
 def _positive_finite(name: str, value: ArrayLike, unit: str) -> NDArray[np.float64]:
@@ -309,9 +300,8 @@ class BlackbodyTable:
 
     Examples
     --------
-    >>> table = BlackbodyTable(1000.0, 2000.0, size=256)
-    >>> table([0.0, 1.0]).shape
-    (2, 3)
+    >>> BlackbodyTable(1000.0, 2000.0, size=256)([[0.0, 0.5, 1.0]]).shape
+    (1, 3, 3)
     """
 
     def __init__(self, t_min: float = 1000.0, t_max: float = 2000.0, size: int = 1024,

@@ -115,7 +115,7 @@ def read_image(path: str | os.PathLike) -> NDArray[np.float32]:
     if inp is None:
         raise BakeIOError(f"cannot read {path}: {oiio.geterror()}")
     try:
-        px = inp.read_image(0, 0, 0, -1, oiio.FLOAT)
+        px = inp.read_image(oiio.FLOAT)
         err = inp.geterror()
     finally:
         inp.close()

@@ -1,0 +1,209 @@
+"""The "LDRM Cubemap Projection" node groups: a light-local direction in, the baked cube map's colour out.
+
+Blender has no cube-map lookup node, so the face selection and atlas addressing of ``ldrm_addon.cubemap`` are
+rebuilt from math nodes in a shared group, "LDRM Cube Atlas UV" (direction, face size, border -> atlas UV). Each
+baked map gets its own small "LDRM Cubemap Projection" group around it, holding the Image Texture that plays the
+map's sequence. Both are get-or-create and stamped with a version: an older group found in a file is rebuilt in
+place (users keep pointing at it), never duplicated.
+
+Addressing (the manifest's convention, see ``ldrm_addon/cubemap.py``): the major axis picks the face (ties go to
+X, then Y, then Z), s = dot(d, right) / |major|, t = dot(d, down) / |major|, and in atlas pixels
+px = col * tile + border + (s + 1) / 2 * size, py = row * tile + border + (t + 1) / 2 * size, with col = axis and
+row = 1 for negative faces. Blender's image V runs bottom-up, so V = 1 - py / height.
+"""
+
+from __future__ import annotations
+
+import bpy
+
+UV_GROUP = "LDRM Cube Atlas UV"
+PROJECTION_GROUP = "LDRM Cubemap Projection"
+UV_VERSION = 1
+PROJECTION_VERSION = 1
+VERSION_KEY = "ldrm_version"
+
+
+class _Builder:
+    """Terse node creation for math-heavy groups."""
+
+    def __init__(self, tree: bpy.types.NodeTree):
+        self.tree = tree
+        self.x = 0
+
+    def _place(self, node):
+        node.location = (self.x, -((len(self.tree.nodes) % 8) * 140))
+        self.x += 60
+        return node
+
+    def _connect(self, sock, value):
+        if isinstance(value, bpy.types.NodeSocket):
+            self.tree.links.new(value, sock)
+        elif value is not None:
+            sock.default_value = value
+
+    def math(self, op, a, b=None, c=None):
+        n = self._place(self.tree.nodes.new("ShaderNodeMath"))
+        n.operation = op
+        for sock, v in zip(n.inputs, (a, b, c)):
+            self._connect(sock, v)
+        return n.outputs[0]
+
+    def vmath(self, op, a, b=None):
+        n = self._place(self.tree.nodes.new("ShaderNodeVectorMath"))
+        n.operation = op
+        self._connect(n.inputs[0], a)
+        if b is not None:
+            self._connect(n.inputs[1], b)
+        return n.outputs["Value"] if op in ("DOT_PRODUCT", "LENGTH", "DISTANCE") else n.outputs["Vector"]
+
+    def separate(self, v):
+        n = self._place(self.tree.nodes.new("ShaderNodeSeparateXYZ"))
+        self._connect(n.inputs[0], v)
+        return n.outputs
+
+    def combine(self, x, y, z):
+        n = self._place(self.tree.nodes.new("ShaderNodeCombineXYZ"))
+        for sock, v in zip(n.inputs, (x, y, z)):
+            self._connect(sock, v)
+        return n.outputs[0]
+
+
+def _version(tree) -> int:
+    return int(tree.get(VERSION_KEY, 0)) if tree is not None else -1
+
+
+def _reset(tree: bpy.types.NodeTree) -> None:
+    tree.nodes.clear()
+    tree.interface.clear()
+
+
+def _build_uv(tree: bpy.types.NodeTree) -> None:
+    _reset(tree)
+    iface = tree.interface
+    iface.new_socket("Direction", in_out="INPUT", socket_type="NodeSocketVector")
+    s_size = iface.new_socket("Face Size", in_out="INPUT", socket_type="NodeSocketFloat")
+    s_size.default_value, s_size.min_value = 64.0, 1.0
+    s_border = iface.new_socket("Border", in_out="INPUT", socket_type="NodeSocketFloat")
+    s_border.default_value, s_border.min_value = 1.0, 0.0
+    iface.new_socket("UV", in_out="OUTPUT", socket_type="NodeSocketVector")
+    iface.new_socket("Face", in_out="OUTPUT", socket_type="NodeSocketFloat")
+
+    b = _Builder(tree)
+    gin = tree.nodes.new("NodeGroupInput")
+    gin.location = (-400, 0)
+    gout = tree.nodes.new("NodeGroupOutput")
+    d, n, br = gin.outputs["Direction"], gin.outputs["Face Size"], gin.outputs["Border"]
+
+    # Major axis, with the engine's tie order X > Y > Z (COMPARE with epsilon 0 is exact equality, and MAXIMUM
+    # returns one of its inputs, so a tie is seen as a tie on both sides).
+    ax, ay, az = b.separate(b.vmath("ABSOLUTE", d))[:3]
+    m = b.math("MAXIMUM", ax, b.math("MAXIMUM", ay, az))
+    is_x = b.math("COMPARE", ax, m, 0.0)
+    not_x = b.math("SUBTRACT", 1.0, is_x)
+    is_y = b.math("MULTIPLY", b.math("COMPARE", ay, m, 0.0), not_x)
+    is_z = b.math("SUBTRACT", not_x, is_y)
+    major = b.vmath("DOT_PRODUCT", d, b.combine(is_x, is_y, is_z))
+    neg = b.math("LESS_THAN", major, 0.0)           # row of the atlas: 1 for -X, -Y, -Z
+    sgn = b.math("MULTIPLY_ADD", neg, -2.0, 1.0)    # +1 / -1
+
+    # OpenGL face axes (cubemap.FACE_BASIS): right = (isY + isZ*sgn, 0, -isX*sgn), down = (0, isY - 1, isY*sgn).
+    right = b.combine(b.math("ADD", is_y, b.math("MULTIPLY", is_z, sgn)), 0.0,
+                      b.math("MULTIPLY", b.math("MULTIPLY", is_x, sgn), -1.0))
+    down = b.combine(0.0, b.math("SUBTRACT", is_y, 1.0), b.math("MULTIPLY", is_y, sgn))
+    s = b.math("DIVIDE", b.vmath("DOT_PRODUCT", d, right), m)
+    t = b.math("DIVIDE", b.vmath("DOT_PRODUCT", d, down), m)
+    col = b.math("MULTIPLY_ADD", is_z, 2.0, is_y)
+
+    # Atlas pixels -> UV. Constant inputs fold away in Cycles' shader compiler.
+    tile = b.math("MULTIPLY_ADD", br, 2.0, n)
+    half = b.math("MULTIPLY", n, 0.5)
+    centre = b.math("ADD", br, half)
+    px = b.math("MULTIPLY_ADD", s, half, b.math("MULTIPLY_ADD", col, tile, centre))
+    py = b.math("MULTIPLY_ADD", t, half, b.math("MULTIPLY_ADD", neg, tile, centre))
+    u = b.math("DIVIDE", px, b.math("MULTIPLY", tile, 3.0))
+    v = b.math("SUBTRACT", 1.0, b.math("DIVIDE", py, b.math("MULTIPLY", tile, 2.0)))
+    gout.location = (b.x + 200, 0)
+    tree.links.new(b.combine(u, v, 0.0), gout.inputs["UV"])
+    tree.links.new(b.math("MULTIPLY_ADD", neg, 3.0, col), gout.inputs["Face"])
+    tree[VERSION_KEY] = UV_VERSION
+
+
+def ensure_uv_group() -> bpy.types.NodeTree:
+    """Get or create (or upgrade) the shared direction -> atlas UV group."""
+    tree = bpy.data.node_groups.get(UV_GROUP)
+    if tree is not None and tree.bl_idname != "ShaderNodeTree":
+        tree.name = UV_GROUP + " (not LDRM)"
+        tree = None
+    if tree is None:
+        tree = bpy.data.node_groups.new(UV_GROUP, "ShaderNodeTree")
+    if _version(tree) != UV_VERSION:
+        _build_uv(tree)
+    return tree
+
+
+def _build_projection(tree: bpy.types.NodeTree) -> None:
+    _reset(tree)
+    tree.interface.new_socket("Direction", in_out="INPUT", socket_type="NodeSocketVector")
+    tree.interface.new_socket("Color", in_out="OUTPUT", socket_type="NodeSocketColor")
+    gin = tree.nodes.new("NodeGroupInput")
+    gin.location = (-500, 0)
+    uv = tree.nodes.new("ShaderNodeGroup")
+    uv.name = uv.label = "Atlas UV"
+    uv.location = (-300, 0)
+    tex = tree.nodes.new("ShaderNodeTexImage")
+    tex.name = tex.label = "LDRM Map"
+    tex.location = (-50, 0)
+    tex.interpolation = "Linear"
+    tex.extension = "EXTEND"
+    gout = tree.nodes.new("NodeGroupOutput")
+    gout.location = (250, 0)
+    uv.node_tree = ensure_uv_group()
+    tree.links.new(gin.outputs["Direction"], uv.inputs["Direction"])
+    tree.links.new(uv.outputs["UV"], tex.inputs["Vector"])
+    tree.links.new(tex.outputs["Color"], gout.inputs["Color"])
+    tree[VERSION_KEY] = PROJECTION_VERSION
+
+
+def ensure_projection_group(existing: bpy.types.NodeTree | None, label: str) -> bpy.types.NodeTree:
+    """Get (``existing``, upgraded if old) or create the projection group of one baked map."""
+    tree = existing
+    if tree is None or tree.bl_idname != "ShaderNodeTree":
+        tree = bpy.data.node_groups.new(f"{PROJECTION_GROUP} ({label})", "ShaderNodeTree")
+    if _version(tree) != PROJECTION_VERSION or _version(tree.nodes.get("Atlas UV").node_tree
+                                                        if tree.nodes.get("Atlas UV") else None) != UV_VERSION:
+        image = tree.nodes["LDRM Map"].image if "LDRM Map" in tree.nodes else None
+        _build_projection(tree)
+        tree.nodes["LDRM Map"].image = image
+    return tree
+
+
+def configure_projection(tree: bpy.types.NodeTree, image: bpy.types.Image, face_size: int, border: int,
+                         first: int, count: int, file_first: int, sequence: bool,
+                         interpolation: str = "Linear") -> None:
+    """Point the group at ``image`` with the given layout and frame mapping."""
+    uv = tree.nodes["Atlas UV"]
+    uv.inputs["Face Size"].default_value = float(face_size)
+    uv.inputs["Border"].default_value = float(border)
+    tex = tree.nodes["LDRM Map"]
+    tex.image = image
+    tex.interpolation = interpolation
+    iu = tex.image_user
+    if sequence:
+        # Scene frame f shows file (f - frame_start + 1) + frame_offset (measured, FACTS.md); hold the last
+        # frame past the end rather than wrapping, so a longer scene does not jump back.
+        iu.frame_start = first
+        iu.frame_duration = count
+        iu.frame_offset = file_first - 1
+        iu.use_cyclic = False
+        iu.use_auto_refresh = True
+
+
+classes = ()
+
+
+def register():
+    pass
+
+
+def unregister():
+    pass

@@ -1,0 +1,139 @@
+"""``ldrm.attach``: project an existing cube atlas (one image or a sequence) from the active point light.
+
+For a map made elsewhere, for example rendered from a fire simulation, in ldrm's 3 x 2 atlas layout. A
+``manifest.json`` beside the file gives the layout and the frames; without one, the layout is inferred from the
+image size (with the given border) and a numbered file name is played as a sequence of the numbered files
+found beside it, file N on scene frame N.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+
+import bpy
+from bpy.props import EnumProperty, IntProperty, StringProperty
+
+from ..ldrm_addon.bake import MANIFEST, load_manifest
+from ..ldrm_addon.cubemap import CubeLayout
+from ..ldrm_addon.errors import BakeIOError, LdrmError, ParameterError
+from ..node_groups import light_tree
+from .common import active_point_light, is_point_light
+
+_NUMBERED = re.compile(r"^(.*?)(\d+)(\.[A-Za-z0-9]+)$")
+
+
+def _sequence_range(path: str) -> tuple[int, int] | None:
+    """(first, last) file numbers of the contiguous run of numbered siblings that contains ``path``."""
+    folder, name = os.path.split(path)
+    m = _NUMBERED.match(name)
+    if not m:
+        return None
+    head, digits, ext = m.groups()
+    pat = re.compile(re.escape(head) + r"(\d+)" + re.escape(ext) + "$")
+    numbers = {int(mm.group(1)) for f in os.listdir(folder or ".") if (mm := pat.match(f))}
+    n = int(digits)
+    lo = hi = n
+    while lo - 1 in numbers:
+        lo -= 1
+    while hi + 1 in numbers:
+        hi += 1
+    return lo, hi
+
+
+def _image_size(path: str) -> tuple[int, int]:
+    img = bpy.data.images.load(path, check_existing=False)
+    try:
+        w, h = img.size
+    finally:
+        bpy.data.images.remove(img)
+    if w == 0 or h == 0:
+        raise BakeIOError(f"{path} could not be read as an image; pick an EXR or PNG cube atlas")
+    return w, h
+
+
+def attach_file(light, filepath: str, mode: str = "AUTO", border: int = 1) -> dict:
+    """Attach ``filepath`` to ``light``; returns what was attached (layout, frames) for the report."""
+    path = os.path.normpath(bpy.path.abspath(filepath))
+    if not os.path.isfile(path):
+        raise BakeIOError(f"{path} does not exist; pick an existing cube atlas image")
+    folder = os.path.dirname(path)
+    manifest = load_manifest(folder)
+    if manifest is not None and manifest.get("kind") == "ldrm":
+        layout = CubeLayout.from_manifest(manifest["layout"])
+        names = {e["file"]: e["frame"] for e in manifest.get("files", [])}
+        if os.path.basename(path) not in names:
+            raise ParameterError(f"{os.path.basename(path)} is not listed in {MANIFEST} beside it; pick one of "
+                                 f"its frames")
+        first, last = manifest["frames"]["first"], manifest["frames"]["last"]
+        first_file = os.path.join(folder, manifest["file_pattern"].format(frame=first))
+        sequence = mode != "SINGLE" and last > first
+        if not sequence:
+            first = last = names[os.path.basename(path)]
+            first_file = path
+    else:
+        w, h = _image_size(path)
+        layout = CubeLayout.from_image_size(w, h, border)
+        rng = _sequence_range(path) if mode != "SINGLE" else None
+        if mode == "SEQUENCE" and rng is None:
+            raise ParameterError(f"{os.path.basename(path)} has no frame number in its name, so it cannot be "
+                                 f"played as a sequence; choose Single Image")
+        sequence = rng is not None and (rng[1] > rng[0] or mode == "SEQUENCE")
+        if sequence:
+            first, last = rng
+            m = _NUMBERED.match(os.path.basename(path))
+            first_file = os.path.join(folder, f"{m.group(1)}{first:0{len(m.group(2))}d}{m.group(3)}")
+        else:
+            first = last = bpy.context.scene.frame_start
+            first_file = path
+    light_tree.attach(light, first_file, layout.size, layout.border, first, last - first + 1, first, sequence)
+    light.ldrm.enabled = True
+    return {"size": layout.size, "border": layout.border, "first": first, "last": last, "sequence": sequence}
+
+
+class LDRM_OT_attach(bpy.types.Operator):
+    """Project an existing cube-map atlas (image or sequence in ldrm's 3 x 2 layout) from the active point
+    light, without baking"""
+
+    bl_idname = "ldrm.attach"
+    bl_label = "Attach Cube Map"
+    bl_options = {"REGISTER", "UNDO"}
+
+    filepath: StringProperty(name="File", subtype="FILE_PATH",
+                             description="A cube atlas image (EXR or PNG), or one frame of a numbered sequence")
+    filter_image: bpy.props.BoolProperty(default=True, options={"HIDDEN", "SKIP_SAVE"})
+    filter_folder: bpy.props.BoolProperty(default=True, options={"HIDDEN", "SKIP_SAVE"})
+    mode: EnumProperty(name="Frames", default="AUTO",
+                       items=[("AUTO", "Auto", "A numbered file plays as a sequence, anything else as one image"),
+                              ("SINGLE", "Single Image", "Use this one image on every frame"),
+                              ("SEQUENCE", "Sequence", "Play the numbered files beside this one")])
+    border: IntProperty(name="Border", default=1, min=0, max=8,
+                        description="Texels around each face in the atlas (used when there is no manifest)")
+
+    @classmethod
+    def poll(cls, context):
+        if not is_point_light(context.active_object):
+            cls.poll_message_set("Select a point light")
+            return False
+        return True
+
+    def invoke(self, context, event):
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+    def execute(self, context):
+        try:
+            obj = active_point_light(context)
+            if not self.filepath:
+                raise ParameterError("no file given; pick a cube atlas image")
+            info = attach_file(obj.data, self.filepath, self.mode, self.border)
+        except LdrmError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        frames = f"frames {info['first']}-{info['last']}" if info["sequence"] else "single image"
+        self.report({"INFO"}, f"{obj.name}: attached {info['size']}-texel cube map, {frames}")
+        return {"FINISHED"}
+
+
+classes = (LDRM_OT_attach,)
+register, unregister = bpy.utils.register_classes_factory(classes)

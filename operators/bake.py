@@ -1,0 +1,177 @@
+"""``ldrm.bake``: bake the LDRM of the active point light (or of every enabled LDRM light) and attach it.
+
+From a script or the command line the bake runs to the end in ``execute``; from the UI it runs modally, a few
+frames per timer tick, with a progress bar, and Esc cancels it. Either way the previous bake stays in place
+until a new one has every frame (the engine's staging-folder swap).
+"""
+
+from __future__ import annotations
+
+import time
+
+import bpy
+from bpy.props import BoolProperty
+
+from ..ldrm_addon.bake import LDRM_PATTERN, ldrm_frame_bake
+from ..ldrm_addon.errors import CancelledError, LdrmError
+from ..node_groups import light_tree
+from .common import active_point_light, bake_folder, is_point_light, ldrm_light_objects, scene_frames
+from .jitter import apply_jitter
+from .properties import ldrm_params
+
+
+class _Job:
+    """One light's bake: the engine's FrameBake plus what is needed to attach the result."""
+
+    def __init__(self, obj, scene):
+        self.obj = obj
+        self.light = obj.data
+        self.params = ldrm_params(self.light, scene)
+        self.first, self.last = scene_frames(scene)
+        self.folder = bake_folder(self.light)
+        self.bake = ldrm_frame_bake(self.params, self.folder, self.first, self.last)
+
+    def finish(self, scene, objects) -> None:
+        self.bake.commit()
+        p, light = self.params, self.light
+        light_tree.attach(light, light_tree.bake_first_file(self.folder, LDRM_PATTERN, self.first), p.size,
+                          p.border, self.first, self.last - self.first + 1, self.first, sequence=True)
+        light.ldrm.baked_first, light.ldrm.baked_last = self.first, self.last
+        for obj in objects:
+            if obj.data is light:
+                apply_jitter(obj, scene)
+
+
+class LDRM_OT_bake(bpy.types.Operator):
+    """Bake the light's flickering radiance cube map over the scene's frame range and project it from the
+    light (Cycles). Esc cancels and keeps the previous bake"""
+
+    bl_idname = "ldrm.bake"
+    bl_label = "Bake LDRM"
+    bl_options = {"REGISTER", "UNDO"}
+
+    all_lights: BoolProperty(name="All LDRM Lights", default=False,
+                             description="Bake every point light in the scene that has LDRM enabled, instead of "
+                                         "only the active one")
+
+    _timer = None
+
+    @classmethod
+    def poll(cls, context):
+        if context.scene is None:
+            return False
+        if not is_point_light(context.active_object) and not ldrm_light_objects(context.scene):
+            cls.poll_message_set("Select a point light, or enable LDRM on one")
+            return False
+        return True
+
+    def _objects(self, context) -> list:
+        if self.all_lights:
+            objs = ldrm_light_objects(context.scene)
+            if not objs:
+                raise LdrmError("no point light in this scene has LDRM enabled; enable LDRM on a point light")
+            return objs
+        obj = active_point_light(context)
+        obj.data.ldrm.enabled = True
+        return [obj]
+
+    def _start(self, context) -> None:
+        self._scene = context.scene
+        self._lights = self._objects(context)
+        self._pending = list(self._lights)
+        self._job = None
+        self._frames_total = len(self._lights) * (context.scene.frame_end - context.scene.frame_start + 1)
+        self._frames_done = 0
+
+    def _advance(self, budget_s: float) -> bool:
+        """Bake for about ``budget_s`` seconds; True while work remains."""
+        t_end = time.perf_counter() + budget_s
+        while True:
+            if self._job is None:
+                if not self._pending:
+                    return False
+                self._job = _Job(self._pending.pop(0), self._scene)
+            more = self._job.bake.step()
+            self._frames_done += 1
+            if not more:
+                self._job.finish(self._scene, self._scene.objects)
+                self._job = None
+            if time.perf_counter() >= t_end:
+                return self._job is not None or bool(self._pending)
+
+    def _abort(self) -> None:
+        if getattr(self, "_job", None) is not None:
+            self._job.bake.abort()
+            self._job = None
+
+    def _summary(self) -> str:
+        names = ", ".join(o.name for o in self._lights)
+        return f"baked LDRM of {names} ({self._frames_done} frames)"
+
+    def execute(self, context):
+        try:
+            self._start(context)
+            while self._advance(1.0):
+                pass
+        except LdrmError as exc:
+            self._abort()
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        except BaseException:
+            self._abort()
+            raise
+        self.report({"INFO"}, self._summary())
+        return {"FINISHED"}
+
+    def invoke(self, context, event):
+        try:
+            self._start(context)
+        except LdrmError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        wm = context.window_manager
+        wm.progress_begin(0, max(1, self._frames_total))
+        self._timer = wm.event_timer_add(0.01, window=context.window)
+        wm.modal_handler_add(self)
+        return {"RUNNING_MODAL"}
+
+    def _end(self, context):
+        wm = context.window_manager
+        if self._timer is not None:
+            wm.event_timer_remove(self._timer)
+            self._timer = None
+        wm.progress_end()
+
+    def modal(self, context, event):
+        if event.type == "ESC":
+            self._abort()
+            self._end(context)
+            self.report({"WARNING"}, str(CancelledError("bake cancelled; the previous bake is unchanged")))
+            return {"CANCELLED"}
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        try:
+            more = self._advance(0.1)
+        except LdrmError as exc:
+            self._abort()
+            self._end(context)
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        except BaseException:
+            self._abort()
+            self._end(context)
+            raise
+        context.window_manager.progress_update(self._frames_done)
+        if more:
+            return {"RUNNING_MODAL"}
+        self._end(context)
+        self.report({"INFO"}, self._summary())
+        return {"FINISHED"}
+
+    def cancel(self, context):
+        self._abort()
+        self._end(context)
+
+
+classes = (LDRM_OT_bake,)
+register, unregister = bpy.utils.register_classes_factory(classes)

@@ -1,0 +1,103 @@
+"""Dancing shadows as keyframes on the light object's delta location (paper 5.2).
+
+Delta location adds to the object's own location, so the motion is relative to wherever the artist puts the
+light (its rest position) and moving the light later keeps working. Keyframes, not drivers: they survive files
+opened with Python auto-run off. Re-running replaces the curves instead of adding to them.
+"""
+
+from __future__ import annotations
+
+import zlib
+
+import bpy
+import numpy as np
+from bpy_extras import anim_utils
+
+from ..ldrm_addon.errors import LdrmError
+from ..ldrm_addon.jitter import shadow_offsets
+from .common import active_point_light, is_point_light, scene_frames
+
+DATA_PATH = "delta_location"
+GROUP = "LDRM Dancing Shadows"
+
+
+def _channelbag(obj, create: bool):
+    ad = obj.animation_data or (obj.animation_data_create() if create else None)
+    if ad is None:
+        return None
+    if ad.action is None:
+        if not create:
+            return None
+        ad.action = bpy.data.actions.new(f"{obj.name} Action")
+    if ad.action_slot is None:
+        if not create:
+            return None
+        ad.action_slot = ad.action.slots.new(id_type="OBJECT", name=obj.name)
+    if create:
+        return anim_utils.action_ensure_channelbag_for_slot(ad.action, ad.action_slot)
+    return anim_utils.action_get_channelbag_for_slot(ad.action, ad.action_slot)
+
+
+def remove_jitter(obj) -> None:
+    cb = _channelbag(obj, create=False)
+    if cb is not None:
+        for fc in [fc for fc in cb.fcurves if fc.data_path == DATA_PATH]:
+            cb.fcurves.remove(fc)
+    obj.delta_location = (0.0, 0.0, 0.0)
+
+
+def object_seed(obj) -> int:
+    """Each object wanders on its own path, also when several share one light data block."""
+    return (obj.data.ldrm.seed * 1_000_003 + zlib.crc32(obj.name.encode("utf-8"))) & 0x7FFFFFFF
+
+
+def apply_jitter(obj, scene) -> int:
+    """Write (or remove, at amplitude 0) the dancing-shadow keyframes of ``obj``; returns the key count."""
+    s = obj.data.ldrm
+    remove_jitter(obj)
+    if s.jitter_amplitude <= 0.0:
+        return 0
+    first, last = scene_frames(scene)
+    frames = np.arange(first, last + 1, dtype=np.float64)
+    fps = scene.render.fps / scene.render.fps_base
+    offsets = shadow_offsets(frames, fps, s.jitter_amplitude, s.jitter_speed, object_seed(obj))
+    cb = _channelbag(obj, create=True)
+    n = len(frames)
+    for axis in range(3):
+        fc = cb.fcurves.new(DATA_PATH, index=axis, group_name=GROUP)
+        fc.keyframe_points.add(n)
+        fc.keyframe_points.foreach_set("co", np.column_stack([frames, offsets[:, axis]]).astype(np.float32).ravel())
+        fc.keyframe_points.foreach_set("interpolation", np.ones(n, dtype=np.int32))  # LINEAR
+        fc.update()
+    return 3 * n
+
+
+class LDRM_OT_shadow_jitter(bpy.types.Operator):
+    """Make the active light wander around its rest position so its shadows dance (keyframes on Delta
+    Location over the scene's frame range; re-running replaces them)"""
+
+    bl_idname = "ldrm.shadow_jitter"
+    bl_label = "Dancing Shadows"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        if not is_point_light(context.active_object):
+            cls.poll_message_set("Select a point light")
+            return False
+        return True
+
+    def execute(self, context):
+        try:
+            obj = active_point_light(context)
+            keys = apply_jitter(obj, context.scene)
+        except LdrmError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"{obj.name}: {keys} dancing-shadow keys" if keys else
+                    f"{obj.name}: dancing shadows removed (Shadow Jitter is 0)")
+        return {"FINISHED"}
+
+
+classes = (LDRM_OT_shadow_jitter,)
+register, unregister = bpy.utils.register_classes_factory(classes)

@@ -1,0 +1,92 @@
+"""The LDRM settings of a point light (``light.ldrm``), and their translation into engine parameters.
+
+The noise, colour and size properties are generated from :class:`ldrm_addon.params.LdrmParams`, so tooltips,
+ranges and defaults are the engine's own. Blender-only settings (output folder, strength, dancing shadows) are
+declared here. Data flows one way: these properties -> :func:`ldrm_params` -> engine.
+"""
+
+from __future__ import annotations
+
+import bpy
+from bpy.props import BoolProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
+
+from ..ldrm_addon.params import LdrmParams, field_info
+
+# Engine fields whose value comes from the scene, not from the light.
+_FROM_SCENE = ("fps",)
+_LABELS = {"t_min": "Cool Temperature", "t_max": "Hot Temperature", "size": "Map Size"}
+
+
+def _engine_properties() -> dict:
+    props = {}
+    for name, typ, default, md in field_info(LdrmParams):
+        if name in _FROM_SCENE:
+            continue
+        label = _LABELS.get(name, name.replace("_", " ").title())
+        desc = md["help"] + (f" ({md['unit']})" if md.get("unit") else "")
+        kw = {"name": label, "description": desc, "default": default}
+        if typ is bool:
+            props[name] = BoolProperty(**kw)
+            continue
+        lo, hi = md.get("min"), md.get("max")
+        slo, shi = md.get("soft") or (lo, hi)
+        for key, val in (("min", lo), ("max", hi), ("soft_min", slo), ("soft_max", shi)):
+            if val is not None:
+                kw[key] = typ(val)
+        if typ is int:
+            props[name] = IntProperty(**kw)
+        else:
+            props[name] = FloatProperty(**kw, step=10, precision=3)
+    return props
+
+
+class LdrmLightSettings(bpy.types.PropertyGroup):
+    __annotations__ = {
+        "enabled": BoolProperty(
+            name="LDRM", default=False,
+            description="Make this point light a Local Dynamic Radiance Map: its light varies by direction and "
+                        "time like fire, from a baked cube map (Cycles)"),
+        "directory": StringProperty(
+            name="Bake Folder", subtype="DIR_PATH", default="",
+            description="Where the baked maps go. Empty: //ldrm/<light name>/ beside the blend file"),
+        "strength": FloatProperty(
+            name="Strength", default=1.0, min=0.0, soft_max=10.0,
+            description="Multiplies the map's radiance in the light's node tree (1 keeps the lamp's power)"),
+        **_engine_properties(),
+        "jitter_amplitude": FloatProperty(
+            name="Shadow Jitter", default=0.0, min=0.0, soft_max=0.2, unit="LENGTH", subtype="DISTANCE",
+            description="How far the light wanders from its rest position, so shadows dance (paper 5.2). "
+                        "0 leaves the light still"),
+        "jitter_speed": FloatProperty(
+            name="Jitter Speed", default=2.0, min=0.0, soft_max=10.0,
+            description="How fast the light wanders, in noise cells per second"),
+        "projection": PointerProperty(
+            type=bpy.types.NodeTree, name="Projection Group",
+            description="The node group that projects this light's baked map (managed by LDRM)"),
+        "image": PointerProperty(type=bpy.types.Image, name="Map Image",
+                                 description="The baked cube-map sequence (managed by LDRM)"),
+        "baked_first": IntProperty(name="First Baked Frame", default=0),
+        "baked_last": IntProperty(name="Last Baked Frame", default=-1),
+    }
+
+
+def ldrm_params(light: bpy.types.Light, scene: bpy.types.Scene) -> LdrmParams:
+    """The engine parameters of ``light`` in ``scene`` (validated by the engine)."""
+    s = light.ldrm
+    values = {name: getattr(s, name) for name, *_ in field_info(LdrmParams) if name not in _FROM_SCENE}
+    values["fps"] = scene.render.fps / scene.render.fps_base
+    return LdrmParams(**values)
+
+
+classes = (LdrmLightSettings,)
+_register, _unregister = bpy.utils.register_classes_factory(classes)
+
+
+def register():
+    _register()
+    bpy.types.Light.ldrm = PointerProperty(type=LdrmLightSettings)
+
+
+def unregister():
+    del bpy.types.Light.ldrm
+    _unregister()

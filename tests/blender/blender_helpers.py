@@ -1,0 +1,142 @@
+"""Scene building and pixel reading for the Blender tests (tiny Cycles renders)."""
+
+import math
+import os
+
+import bpy
+import numpy as np
+
+MODULE = "bl_ext.user_default.ldrm"
+
+
+def cycles(scene, res=(64, 64), samples=16, bounces=0):
+    scene.render.engine = "CYCLES"
+    scene.cycles.device = "CPU"
+    scene.cycles.samples = samples
+    scene.cycles.use_denoising = False
+    scene.cycles.use_adaptive_sampling = False
+    scene.cycles.max_bounces = bounces
+    scene.cycles.diffuse_bounces = bounces
+    scene.cycles.glossy_bounces = bounces
+    scene.cycles.transmission_bounces = bounces
+    scene.cycles.seed = 0
+    scene.render.resolution_x, scene.render.resolution_y = res
+    scene.render.resolution_percentage = 100
+    scene.render.film_transparent = False
+    scene.render.threads_mode = "FIXED"
+    scene.render.threads = 2
+    if scene.world is None:
+        scene.world = bpy.data.worlds.new("World")
+    scene.world.color = (0, 0, 0)
+    bg = scene.world.node_tree.nodes.get("Background") if scene.world.node_tree else None
+    if bg is not None:
+        bg.inputs["Strength"].default_value = 0.0
+    scene.view_settings.view_transform = "Standard"
+    scene.view_settings.look = "None"
+    scene.view_settings.exposure = 0.0
+    scene.view_settings.gamma = 1.0
+
+
+def diffuse_material(name="White", color=(0.8, 0.8, 0.8)):
+    mat = bpy.data.materials.new(name)
+    mat.use_nodes = True
+    bsdf = mat.node_tree.nodes.get("Principled BSDF")
+    bsdf.inputs["Base Color"].default_value = (*color, 1.0)
+    bsdf.inputs["Roughness"].default_value = 1.0
+    bsdf.inputs["Specular IOR Level"].default_value = 0.0
+    return mat
+
+
+def add_mesh(name, verts, faces, mat):
+    me = bpy.data.meshes.new(name)
+    me.from_pydata(verts, [], faces)
+    me.update()
+    me.materials.append(mat)
+    obj = bpy.data.objects.new(name, me)
+    bpy.context.scene.collection.objects.link(obj)
+    return obj
+
+
+def add_box_room(half=(3.0, 3.0, 1.5), center=(0, 0, 1.5), mat=None):
+    """A closed box with inward-facing faces."""
+    mat = mat or diffuse_material()
+    hx, hy, hz = half
+    cx, cy, cz = center
+    v = [(cx + sx * hx, cy + sy * hy, cz + sz * hz) for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]
+    # vertex index = 4*(sx>0) + 2*(sy>0) + (sz>0); faces wound to face inward
+    faces = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    return add_mesh("Room", v, faces, mat)
+
+
+def add_uv_sphere(name, radius, mat, segments=48, rings=24, inward=True):
+    verts, faces = [], []
+    for i in range(rings + 1):
+        th = math.pi * i / rings
+        for j in range(segments):
+            ph = 2 * math.pi * j / segments
+            verts.append((radius * math.sin(th) * math.cos(ph), radius * math.sin(th) * math.sin(ph),
+                          radius * math.cos(th)))
+    for i in range(rings):
+        for j in range(segments):
+            a, b = i * segments + j, i * segments + (j + 1) % segments
+            c, d = a + segments, b + segments
+            faces.append((a, c, d, b) if inward else (a, b, d, c))
+    return add_mesh(name, verts, faces, mat)
+
+
+def add_point_light(name="Torch", energy=100.0, location=(0, 0, 1.5), radius=0.0):
+    light = bpy.data.lights.new(name, "POINT")
+    light.energy = energy
+    light.shadow_soft_size = radius
+    obj = bpy.data.objects.new(name, light)
+    obj.location = location
+    bpy.context.scene.collection.objects.link(obj)
+    bpy.context.view_layer.objects.active = obj
+    obj.select_set(True)
+    return obj
+
+
+def add_camera(location, rotation, lens=30.0, pano=False):
+    cam = bpy.data.cameras.new("Camera")
+    if pano:
+        cam.type = "PANO"
+        cam.panorama_type = "EQUIRECTANGULAR"
+    else:
+        cam.lens = lens
+    obj = bpy.data.objects.new("Camera", cam)
+    obj.location = location
+    obj.rotation_euler = rotation
+    bpy.context.scene.collection.objects.link(obj)
+    bpy.context.scene.camera = obj
+    return obj
+
+
+def render(path, frame=None):
+    """Render the scene to a float EXR at ``path`` and return its pixels (H, W, 3) float32, top row first."""
+    from ldrm_addon.imageio import read_image
+
+    scene = bpy.context.scene
+    if frame is not None:
+        scene.frame_set(frame)
+    scene.render.image_settings.file_format = "OPEN_EXR"
+    scene.render.image_settings.color_mode = "RGB"
+    scene.render.image_settings.color_depth = "32"
+    scene.render.filepath = str(path)
+    bpy.ops.render.render(write_still=True)
+    return read_image(path)[..., :3]
+
+
+def equirect_directions(width, height):
+    """World direction of each pixel of an equirectangular camera at rotation (pi/2, 0, -pi/2): centre +X,
+    +Z up (Blender's environment convention; measured)."""
+    u = (np.arange(width) + 0.5)[None, :]
+    v = (np.arange(height) + 0.5)[:, None]
+    lon = np.pi - 2 * np.pi * u / width
+    lat = np.pi / 2 - np.pi * v / height
+    lon, lat = np.broadcast_arrays(lon, lat)
+    return np.stack([np.cos(lat) * np.cos(lon), np.cos(lat) * np.sin(lon), np.sin(lat)], axis=-1)
+
+
+def save_blend(path):
+    os.makedirs(os.path.dirname(str(path)), exist_ok=True)
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
