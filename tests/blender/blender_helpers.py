@@ -39,7 +39,8 @@ def cycles(scene, res=(64, 64), samples=16, bounces=0):
 
 def diffuse_material(name="White", color=(0.8, 0.8, 0.8)):
     mat = bpy.data.materials.new(name)
-    mat.use_nodes = True
+    if mat.node_tree is None:  # Blender < 5.0 (use_nodes is deprecated in 5.0, where materials always have nodes)
+        mat.use_nodes = True
     bsdf = mat.node_tree.nodes.get("Principled BSDF")
     bsdf.inputs["Base Color"].default_value = (*color, 1.0)
     bsdf.inputs["Roughness"].default_value = 1.0
@@ -140,3 +141,76 @@ def equirect_directions(width, height):
 def save_blend(path):
     os.makedirs(os.path.dirname(str(path)), exist_ok=True)
     bpy.ops.wm.save_as_mainfile(filepath=str(path))
+
+
+# ----- shared by the projection and operator tests ---------------------------------------------------------
+
+PANO_ROTATION = (math.pi / 2, 0.0, -math.pi / 2)  # equirect_directions() gives this camera's pixel directions
+REC709 = np.array([0.2126, 0.7152, 0.0722])
+# Six saturated, pairwise distinct colours, one per cube face (FACE_NAMES order +X +Y +Z -X -Y -Z).
+FACE_COLOURS = np.array([[1, 0, 0], [0, 1, 0], [0, 0, 1], [0, 1, 1], [1, 0, 1], [1, 1, 0]], dtype=np.float64)
+
+
+def luminance(px):
+    return np.asarray(px, dtype=np.float64)[..., :3] @ REC709
+
+
+def pano_sphere_scene(res=(128, 64), samples=4, radius=3.0, energy=1000.0):
+    """A point light and an equirectangular camera at the origin inside an inward white diffuse sphere: every
+    pixel sees the sphere at the same distance, square-on to the light, so a pixel's brightness is the light's
+    radiance toward that pixel's direction times one constant."""
+    scene = bpy.context.scene
+    cycles(scene, res=res, samples=samples, bounces=0)
+    add_uv_sphere("Sphere", radius, diffuse_material("White", (1.0, 1.0, 1.0)), segments=96, rings=48)
+    light = add_point_light(energy=energy, location=(0.0, 0.0, 0.0))
+    add_camera((0.0, 0.0, 0.0), PANO_ROTATION, pano=True)
+    bpy.context.view_layer.objects.active = light
+    return scene, light
+
+
+def box_room_scene(res=(64, 64), samples=8, bounces=0, energy=300.0):
+    """A closed 6 x 6 x 3 m box room, a point light at its centre and an ordinary camera looking at a corner."""
+    scene = bpy.context.scene
+    cycles(scene, res=res, samples=samples, bounces=bounces)
+    add_box_room()
+    light = add_point_light(energy=energy, location=(0.0, 0.0, 1.5))
+    add_camera((2.5, -2.5, 1.2), (math.radians(88), 0.0, math.radians(45)), lens=12.0)
+    bpy.context.view_layer.objects.active = light
+    return scene, light
+
+
+def coded_atlas(layout, colours=FACE_COLOURS):
+    """Every atlas texel (borders included) coloured by the face its direction falls on."""
+    from ldrm_addon.cubemap import face_of
+
+    face, _, _ = face_of(layout.texel_directions())
+    return colours[face].astype(np.float32)
+
+
+def classify(px, colours=FACE_COLOURS):
+    """Index of the nearest colour of each pixel, after scaling the pixel to unit maximum (so brightness does
+    not matter, only which channels are lit)."""
+    p = np.asarray(px, dtype=np.float64)[..., :3]
+    p = p / np.maximum(p.max(axis=-1, keepdims=True), 1e-12)
+    d = np.linalg.norm(p[..., None, :] - colours[None, None], axis=-1)
+    return d.argmin(axis=-1)
+
+
+def rotation_matrix(euler_xyz):
+    """The world matrix of Blender's XYZ Euler rotation (no mathutils needed in the assertions)."""
+    import mathutils
+
+    return np.array(mathutils.Euler(euler_xyz, "XYZ").to_matrix())
+
+
+def select_only(obj):
+    for o in bpy.context.scene.objects:
+        o.select_set(False)
+    obj.select_set(True)
+    bpy.context.view_layer.objects.active = obj
+
+
+def rel_diff(a, b):
+    """Mean absolute difference of luminance relative to the mean luminance of both images."""
+    ya, yb = luminance(a), luminance(b)
+    return float(np.mean(np.abs(ya - yb)) / np.mean(0.5 * (ya + yb)))

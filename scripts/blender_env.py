@@ -1,0 +1,36 @@
+"""Start the bpy module with the ldrm extension built by Blender's builder and installed from that zip, into a
+private BLENDER_USER_RESOURCES (build/blender-user), the way a user's Blender would have it.
+
+Import this module before anything else imports bpy: ``from blender_env import bpy``.
+"""
+
+import os
+import sys
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+BUILD = os.path.join(ROOT, "build")
+os.environ.setdefault("BLENDER_USER_RESOURCES", os.path.join(BUILD, "blender-user"))
+os.environ.setdefault("XDG_CACHE_HOME", os.path.join(BUILD, "cache"))
+
+import bpy  # noqa: E402
+
+MODULE = "bl_ext.user_default.ldrm"
+
+
+def install_extension() -> str:
+    """Build build/ldrm.zip with Blender's extension builder and install and enable it; returns the zip."""
+    import addon_utils
+    import bl_pkg
+
+    os.makedirs(BUILD, exist_ok=True)
+    zip_path = os.path.join(BUILD, "ldrm.zip")
+    if bl_pkg.cli_extension(["validate", ROOT]) != 0:
+        sys.exit("blender_manifest.toml does not validate")
+    if bl_pkg.cli_extension(["build", "--source-dir", ROOT, "--output-filepath", zip_path]) != 0:
+        sys.exit("building the extension failed")
+    bpy.ops.wm.read_homefile(use_empty=True)
+    if bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default",
+                                                enable_on_install=True) != {"FINISHED"}:
+        sys.exit("installing the extension failed")
+    addon_utils.enable(MODULE, default_set=True)
+    return zip_path
