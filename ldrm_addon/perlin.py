@@ -60,6 +60,7 @@ _G4 = np.array([g for zero in range(4) for g in
                  for s in [(a, b, c) for a in (1, -1) for b in (1, -1) for c in (1, -1)])])
 
 _MASK64 = (1 << 64) - 1
+CORNER_CACHE_BYTES = 512 * 2 ** 20
 
 
 def _splitmix64(state: int) -> tuple[int, int]:
@@ -184,38 +185,42 @@ class ImprovedNoise:
             h = p[h + ((cell >> shift) & 255)]
         return h
 
-    def _slice(self, X, Y, Z, fx, fy, fz, qw) -> tuple[NDArray, NDArray]:
-        """The 8 xyz corners of one w-layer of the lattice, reduced to ``A + B * tau``.
-
-        For a fixed w cell with folded hash ``qw`` and w-fraction ``tau``, the trilinear (faded) blend of the 8
-        corner terms dot(g, (fx - cx, fy - cy, fz - cz, tau)) is A + B * tau with A, B independent of tau. That
-        is what lets :class:`TimeSlicedFbm4` reuse a layer for every frame inside one time cell.
-        """
+    def _corners(self, X, Y, Z, fx, fy, fz) -> list:
+        """The w-independent part of a lattice layer: for each of the 8 xyz corners, the partial permutation
+        hash p[p[p[qx] + qy] + qz], the faded trilinear weight and the offsets to the corner."""
         p = self.p
-        dtype = fx.dtype
         u, v, s = fade(fx), fade(fy), fade(fz)
         qx = (self._fold(X), self._fold(X + 1))
         qy = (self._fold(Y), self._fold(Y + 1))
         qz = (self._fold(Z), self._fold(Z + 1))
-        g4 = _G4.astype(dtype)
-        wx = (1 - u, u)
-        wy = (1 - v, v)
-        wz = (1 - s, s)
-        dx = (fx, fx - 1)
-        dy = (fy, fy - 1)
-        dz = (fz, fz - 1)
-        A = np.zeros(np.broadcast(fx, fy, fz).shape, dtype=dtype)
-        B = np.zeros_like(A)
+        wx, wy, wz = (1 - u, u), (1 - v, v), (1 - s, s)
+        dx, dy, dz = (fx, fx - 1), (fy, fy - 1), (fz, fz - 1)
+        corners = []
         for i in (0, 1):
             hx = p[qx[i]]
             for j in (0, 1):
                 hxy = p[hx + qy[j]]
                 wxy = wx[i] * wy[j]
                 for k in (0, 1):
-                    g = g4[p[p[hxy + qz[k]] + qw] & 31]
-                    wt = wxy * wz[k]
-                    A += wt * (g[..., 0] * dx[i] + g[..., 1] * dy[j] + g[..., 2] * dz[k])
-                    B += wt * g[..., 3]
+                    corners.append((p[hxy + qz[k]], wxy * wz[k], dx[i], dy[j], dz[k]))
+        return corners
+
+    def _slice(self, corners: list, qw) -> tuple[NDArray, NDArray]:
+        """One w-layer of the lattice reduced to ``A + B * tau``.
+
+        For a fixed w cell with folded hash ``qw`` and w-fraction ``tau``, the trilinear (faded) blend of the 8
+        corner terms dot(g, (fx - cx, fy - cy, fz - cz, tau)) is A + B * tau with A, B independent of tau. That
+        is what lets :class:`TimeSlicedFbm4` reuse a layer for every frame inside one time cell.
+        """
+        p = self.p
+        dtype = corners[0][1].dtype
+        gx, gy, gz, gw = (np.ascontiguousarray(_G4[:, a], dtype=dtype) for a in range(4))
+        A = np.zeros(corners[0][1].shape, dtype=dtype)
+        B = np.zeros_like(A)
+        for h, wt, dx, dy, dz in corners:
+            gi = p[h + qw] & 31
+            A += wt * (gx.take(gi) * dx + gy.take(gi) * dy + gz.take(gi) * dz)
+            B += wt * gw.take(gi)
         return A, B
 
     def noise4(self, x: ArrayLike, y: ArrayLike, z: ArrayLike, w: ArrayLike, dtype=np.float64) -> NDArray:
@@ -223,8 +228,9 @@ class ImprovedNoise:
         x, y, z, w = np.broadcast_arrays(*(np.asarray(v, dtype=np.float64) for v in (x, y, z, w)))
         _check_finite("noise4", x, y, z, w)
         (X, fx), (Y, fy), (Z, fz), (W, fw) = (_split(v, dtype) for v in (x, y, z, w))
-        A0, B0 = self._slice(X, Y, Z, fx, fy, fz, self._fold(W))
-        A1, B1 = self._slice(X, Y, Z, fx, fy, fz, self._fold(W + 1))
+        corners = self._corners(X, Y, Z, fx, fy, fz)
+        A0, B0 = self._slice(corners, self._fold(W))
+        A1, B1 = self._slice(corners, self._fold(W + 1))
         n0 = A0 + B0 * fw
         n1 = A1 + B1 * (fw - 1)
         return n0 + fade(fw) * (n1 - n0)
@@ -279,15 +285,25 @@ class TimeSlicedFbm4:
             _check_finite("fbm points", q)
             self._octaves.append(tuple(_split(q[..., a], self.dtype) for a in range(3)))
         self._layers: list[dict[int, tuple[NDArray, NDArray]]] = [dict() for _ in range(octaves)]
+        # The w-independent corner data costs about 48 bytes per point and octave; keep it when that is modest
+        # (it halves the cost of a new layer), recompute it otherwise (1024-texel maps).
+        n = int(np.prod(self.shape))
+        self._keep_corners = n * octaves * 48 <= CORNER_CACHE_BYTES
+        self._corner_cache: dict[int, list] = {}
 
     def _layer(self, k: int, cell: int) -> tuple[NDArray, NDArray]:
         cache = self._layers[k]
         if cell not in cache:
             if len(cache) >= 4:  # keep the recent cells only: frames are baked in order, mostly
                 cache.pop(next(iter(cache)))
-            (X, fx), (Y, fy), (Z, fz) = self._octaves[k]
+            corners = self._corner_cache.get(k)
+            if corners is None:
+                (X, fx), (Y, fy), (Z, fz) = self._octaves[k]
+                corners = self.noise._corners(X, Y, Z, fx, fy, fz)
+                if self._keep_corners:
+                    self._corner_cache[k] = corners
             qw = self.noise._fold(np.array(cell, dtype=np.int64))
-            cache[cell] = self.noise._slice(X, Y, Z, fx, fy, fz, qw)
+            cache[cell] = self.noise._slice(corners, qw)
         return cache[cell]
 
     def __call__(self, w: float) -> NDArray:
@@ -309,4 +325,5 @@ class TimeSlicedFbm4:
     def nbytes_estimate(self) -> int:
         """Bytes held by the layer cache at its fullest (4 layers x 2 arrays per octave)."""
         n = int(np.prod(self.shape))
-        return len(self._octaves) * 4 * 2 * n * self.dtype.itemsize
+        layers = len(self._octaves) * 4 * 2 * n * self.dtype.itemsize
+        return layers + (len(self._octaves) * 48 * n if self._keep_corners else 0)

@@ -29,6 +29,18 @@ def _node(tree, name, idname, location):
     return node
 
 
+def _owned(light: bpy.types.Light, attr: str):
+    """``light.ldrm.<attr>`` if no other light points at the same data block (a duplicated light shares its
+    original's pointers until its first bake; it must get its own, not retarget the original's)."""
+    value = getattr(light.ldrm, attr)
+    if value is None:
+        return None
+    for other in bpy.data.lights:
+        if other != light and getattr(getattr(other, "ldrm", None), attr, None) == value:
+            return None
+    return value
+
+
 def ensure_image(light: bpy.types.Light, filepath: str, sequence: bool) -> bpy.types.Image:
     """Get or create the light's map image, pointing at ``filepath`` (stored '//'-relative when possible)."""
     path = filepath
@@ -37,7 +49,7 @@ def ensure_image(light: bpy.types.Light, filepath: str, sequence: bool) -> bpy.t
             path = bpy.path.relpath(filepath)
         except ValueError:  # another drive on Windows
             path = filepath
-    img = light.ldrm.image
+    img = _owned(light, "image")
     if img is None:
         img = bpy.data.images.load(filepath, check_existing=False)
         img.name = f"LDRM {light.name}"
@@ -54,7 +66,7 @@ def attach(light: bpy.types.Light, first_file: str, face_size: int, border: int,
            file_first: int, sequence: bool, interpolation: str = "Linear") -> bpy.types.NodeTree:
     """Make ``light``'s node tree project the cube atlas starting at ``first_file``; returns the light tree."""
     img = ensure_image(light, first_file, sequence)
-    group = projection.ensure_projection_group(light.ldrm.projection, light.name)
+    group = projection.ensure_projection_group(_owned(light, "projection"), light.name)
     light.ldrm.projection = group
     projection.configure_projection(group, img, face_size, border, first, count, file_first, sequence,
                                     interpolation)
