@@ -55,6 +55,8 @@ class FrameBake:
             raise BakeIOError(f"{self.out_dir} is a file, not a folder; choose a folder for the bake")
         self._check_foreign(self.out_dir)
         self.staging = self.out_dir.parent / f".{self.out_dir.name}.partial"
+        if self.staging.exists():  # left by a killed bake: start clean, so no stale frame is swapped in
+            shutil.rmtree(self.staging)
         atomic_target(self.staging / "x")
         self.pattern, self.compute, self.bits = pattern, compute, bits
         self.manifest = dict(manifest)

@@ -66,8 +66,16 @@ def _cmd_bake_ldrm(args) -> int:
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse's own errors as one ``error: ...`` line and exit status 2, like the engine's."""
+
+    def error(self, message):
+        print(f"error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m ldrm_addon",
+    parser = _Parser(prog="python -m ldrm_addon",
                                      description="ldrm: Local Dynamic Radiance Maps for fire light "
                                                  "(bakes without Blender).")
     parser.add_argument("--version", action="version", version=f"ldrm {__version__}")

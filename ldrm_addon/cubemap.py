@@ -131,7 +131,11 @@ class CubeLayout:
             border = int(layout["faces"]["+X"]["rect"][0])
         except (KeyError, TypeError, IndexError, ValueError) as exc:
             raise ParameterError(f"the manifest's layout is incomplete ({exc!r}); re-bake the map") from exc
-        lay = cls(size, border)
+        try:
+            lay = cls(size, border)
+        except ParameterError as exc:
+            raise ParameterError(f"the manifest describes a cube layout other than ldrm's 3x2 atlas ({exc}); "
+                                 f"re-bake the map or convert it to that layout") from exc
         if lay.to_manifest()["faces"] != layout["faces"] or (lay.width, lay.height) != (
                 layout.get("width"), layout.get("height")):
             raise ParameterError("the manifest describes a cube layout other than ldrm's 3x2 atlas; "
