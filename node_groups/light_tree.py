@@ -29,16 +29,24 @@ def _node(tree, name, idname, location):
     return node
 
 
+OWNER_KEY = "ldrm_light"
+
+
 def _owned(light: bpy.types.Light, attr: str):
-    """``light.ldrm.<attr>`` if no other light points at the same data block (a duplicated light shares its
-    original's pointers until its first bake; it must get its own, not retarget the original's)."""
+    """``light.ldrm.<attr>`` if it belongs to ``light``, else None (a new one is then made).
+
+    A duplicated light shares its original's group and image until its first bake; it must get its own rather
+    than retarget the original's. The data block records its owner's name: the owner keeps it, and a light
+    that merely shares it gives it up. An unshared block whose owner was renamed stays with its light.
+    """
     value = getattr(light.ldrm, attr)
     if value is None:
         return None
-    for other in bpy.data.lights:
-        if other != light and getattr(getattr(other, "ldrm", None), attr, None) == value:
-            return None
-    return value
+    if value.get(OWNER_KEY) == light.name:
+        return value
+    shared = any(other != light and getattr(getattr(other, "ldrm", None), attr, None) == value
+                 for other in bpy.data.lights)
+    return None if shared else value
 
 
 def ensure_image(light: bpy.types.Light, filepath: str, sequence: bool) -> bpy.types.Image:
@@ -58,6 +66,7 @@ def ensure_image(light: bpy.types.Light, filepath: str, sequence: bool) -> bpy.t
     img.colorspace_settings.name = "Linear Rec.709" if filepath.lower().endswith(".exr") else "sRGB"
     img.alpha_mode = "NONE"
     img.reload()
+    img[OWNER_KEY] = light.name
     light.ldrm.image = img
     return img
 
@@ -67,6 +76,7 @@ def attach(light: bpy.types.Light, first_file: str, face_size: int, border: int,
     """Make ``light``'s node tree project the cube atlas starting at ``first_file``; returns the light tree."""
     img = ensure_image(light, first_file, sequence)
     group = projection.ensure_projection_group(_owned(light, "projection"), light.name)
+    group[OWNER_KEY] = light.name
     light.ldrm.projection = group
     projection.configure_projection(group, img, face_size, border, first, count, file_first, sequence,
                                     interpolation)
@@ -88,6 +98,25 @@ def attach(light: bpy.types.Light, first_file: str, face_size: int, border: int,
 def detach(light: bpy.types.Light) -> None:
     """Return the light to a plain point light (the node tree is kept but ignored)."""
     light.use_nodes = False
+
+
+def is_attached(light: bpy.types.Light) -> bool:
+    tree = light.node_tree
+    return bool(tree is not None and N_PROJ in tree.nodes and light.ldrm.projection is not None
+                and light.ldrm.image is not None)
+
+
+def reattach(light: bpy.types.Light) -> None:
+    """Switch a previously attached map back on (after the LDRM checkbox was unticked and ticked again)."""
+    if is_attached(light):
+        light.use_nodes = True
+        set_strength(light)
+
+
+def set_strength(light: bpy.types.Light) -> None:
+    tree = light.node_tree
+    if tree is not None and N_EMIT in tree.nodes and N_PROJ in tree.nodes:
+        tree.nodes[N_EMIT].inputs["Strength"].default_value = light.ldrm.strength
 
 
 def bake_first_file(folder: str, pattern: str, first: int) -> str:

@@ -72,21 +72,33 @@ def _version(tree) -> int:
     return int(tree.get(VERSION_KEY, 0)) if tree is not None else -1
 
 
-def _reset(tree: bpy.types.NodeTree) -> None:
+# (name, in_out, socket type) of each group's interface, in order.
+_UV_SOCKETS = (("Direction", "INPUT", "NodeSocketVector"), ("Face Size", "INPUT", "NodeSocketFloat"),
+               ("Border", "INPUT", "NodeSocketFloat"), ("UV", "OUTPUT", "NodeSocketVector"),
+               ("Face", "OUTPUT", "NodeSocketFloat"))
+_PROJECTION_SOCKETS = (("Direction", "INPUT", "NodeSocketVector"), ("Color", "OUTPUT", "NodeSocketColor"))
+
+
+def _reset(tree: bpy.types.NodeTree, sockets) -> None:
+    """Clear the nodes; rebuild the interface only if it differs. Keeping matching sockets keeps their
+    identifiers, so group nodes elsewhere keep their links and input values across an upgrade."""
     tree.nodes.clear()
+    items = [i for i in tree.interface.items_tree if i.item_type == "SOCKET"]
+    have = [(i.name, i.in_out, i.socket_type) for i in items]
+    want = [tuple(s) for s in sockets]
+    key = lambda s: (s[1], want.index(s) if s in want else -1)  # noqa: E731  (Blender lists outputs first)
+    if sorted(have, key=key) == sorted(want, key=key):
+        return
     tree.interface.clear()
+    for name, in_out, stype in sockets:
+        tree.interface.new_socket(name, in_out=in_out, socket_type=stype)
 
 
 def _build_uv(tree: bpy.types.NodeTree) -> None:
-    _reset(tree)
-    iface = tree.interface
-    iface.new_socket("Direction", in_out="INPUT", socket_type="NodeSocketVector")
-    s_size = iface.new_socket("Face Size", in_out="INPUT", socket_type="NodeSocketFloat")
-    s_size.default_value, s_size.min_value = 64.0, 1.0
-    s_border = iface.new_socket("Border", in_out="INPUT", socket_type="NodeSocketFloat")
-    s_border.default_value, s_border.min_value = 1.0, 0.0
-    iface.new_socket("UV", in_out="OUTPUT", socket_type="NodeSocketVector")
-    iface.new_socket("Face", in_out="OUTPUT", socket_type="NodeSocketFloat")
+    _reset(tree, _UV_SOCKETS)
+    iface = {i.name: i for i in tree.interface.items_tree if i.item_type == "SOCKET"}
+    iface["Face Size"].default_value, iface["Face Size"].min_value = 64.0, 1.0
+    iface["Border"].default_value, iface["Border"].min_value = 1.0, 0.0
 
     b = _Builder(tree)
     gin = tree.nodes.new("NodeGroupInput")
@@ -138,14 +150,30 @@ def ensure_uv_group() -> bpy.types.NodeTree:
         tree = bpy.data.node_groups.new(UV_GROUP, "ShaderNodeTree")
     if _version(tree) != UV_VERSION:
         _build_uv(tree)
+        _relink_users(tree)
     return tree
 
 
+def _relink_users(uv_tree: bpy.types.NodeTree) -> None:
+    """After the UV group's interface changed, restore every projection group that uses it from the layout
+    stored on that group (``configure_projection`` keeps it)."""
+    for g in bpy.data.node_groups:
+        node = g.nodes.get("Atlas UV") if g.bl_idname == "ShaderNodeTree" else None
+        if node is None or node.bl_idname != "ShaderNodeGroup" or node.node_tree != uv_tree:
+            continue
+        if "Direction" in node.inputs and not node.inputs["Direction"].is_linked and "Group Input" in g.nodes:
+            g.links.new(g.nodes["Group Input"].outputs["Direction"], node.inputs["Direction"])
+        if "UV" in node.outputs and not node.outputs["UV"].is_linked and "LDRM Map" in g.nodes:
+            g.links.new(node.outputs["UV"], g.nodes["LDRM Map"].inputs["Vector"])
+        for key, sock in (("ldrm_face_size", "Face Size"), ("ldrm_border", "Border")):
+            if key in g and sock in node.inputs:
+                node.inputs[sock].default_value = float(g[key])
+
+
 def _build_projection(tree: bpy.types.NodeTree) -> None:
-    _reset(tree)
-    tree.interface.new_socket("Direction", in_out="INPUT", socket_type="NodeSocketVector")
-    tree.interface.new_socket("Color", in_out="OUTPUT", socket_type="NodeSocketColor")
+    _reset(tree, _PROJECTION_SOCKETS)
     gin = tree.nodes.new("NodeGroupInput")
+    gin.name = "Group Input"
     gin.location = (-500, 0)
     uv = tree.nodes.new("ShaderNodeGroup")
     uv.name = uv.label = "Atlas UV"
@@ -169,8 +197,8 @@ def ensure_projection_group(existing: bpy.types.NodeTree | None, label: str) -> 
     tree = existing
     if tree is None or tree.bl_idname != "ShaderNodeTree":
         tree = bpy.data.node_groups.new(f"{PROJECTION_GROUP} ({label})", "ShaderNodeTree")
-    if _version(tree) != PROJECTION_VERSION or _version(tree.nodes.get("Atlas UV").node_tree
-                                                        if tree.nodes.get("Atlas UV") else None) != UV_VERSION:
+    uv = tree.nodes.get("Atlas UV")
+    if _version(tree) != PROJECTION_VERSION or uv is None or _version(uv.node_tree) != UV_VERSION:
         image = tree.nodes["LDRM Map"].image if "LDRM Map" in tree.nodes else None
         _build_projection(tree)
         tree.nodes["LDRM Map"].image = image
@@ -184,6 +212,7 @@ def configure_projection(tree: bpy.types.NodeTree, image: bpy.types.Image, face_
     uv = tree.nodes["Atlas UV"]
     uv.inputs["Face Size"].default_value = float(face_size)
     uv.inputs["Border"].default_value = float(border)
+    tree["ldrm_face_size"], tree["ldrm_border"] = int(face_size), int(border)
     tex = tree.nodes["LDRM Map"]
     tex.image = image
     tex.interpolation = interpolation

@@ -92,8 +92,7 @@ def attach_file(light, filepath: str, mode: str = "AUTO", border: int = 1) -> di
 
 
 class LDRM_OT_attach(bpy.types.Operator):
-    """Project an existing cube-map atlas (image or sequence in ldrm's 3 x 2 layout) from the active point
-    light, without baking"""
+    """Project an existing cube-map atlas (an image or sequence in ldrm's 3 x 2 layout) from the light"""
 
     bl_idname = "ldrm.attach"
     bl_label = "Attach Cube Map"
@@ -104,6 +103,7 @@ class LDRM_OT_attach(bpy.types.Operator):
     filter_image: bpy.props.BoolProperty(default=True, options={"HIDDEN", "SKIP_SAVE"})
     filter_folder: bpy.props.BoolProperty(default=True, options={"HIDDEN", "SKIP_SAVE"})
     mode: EnumProperty(name="Frames", default="AUTO",
+                       description="Play a numbered file as a sequence, or use one image on every frame",
                        items=[("AUTO", "Auto", "A numbered file plays as a sequence, anything else as one image"),
                               ("SINGLE", "Single Image", "Use this one image on every frame"),
                               ("SEQUENCE", "Sequence", "Play the numbered files beside this one")])

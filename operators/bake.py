@@ -37,14 +37,14 @@ class _Job:
         light_tree.attach(light, light_tree.bake_first_file(self.folder, LDRM_PATTERN, self.first), p.size,
                           p.border, self.first, self.last - self.first + 1, self.first, sequence=True)
         light.ldrm.baked_first, light.ldrm.baked_last = self.first, self.last
+        light.ldrm.enabled = True
         for obj in objects:
             if obj.data is light:
                 apply_jitter(obj, scene)
 
 
 class LDRM_OT_bake(bpy.types.Operator):
-    """Bake the light's flickering radiance cube map over the scene's frame range and project it from the
-    light (Cycles). Esc cancels and keeps the previous bake"""
+    """Bake the light's flickering radiance cube map over the scene's frame range and project it (Esc cancels)"""
 
     bl_idname = "ldrm.bake"
     bl_label = "Bake LDRM"
@@ -71,9 +71,7 @@ class LDRM_OT_bake(bpy.types.Operator):
             if not objs:
                 raise LdrmError("no point light in this scene has LDRM enabled; enable LDRM on a point light")
             return objs
-        obj = active_point_light(context)
-        obj.data.ldrm.enabled = True
-        return [obj]
+        return [active_point_light(context)]
 
     def _start(self, context) -> None:
         self._scene = context.scene

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 
 import bpy
 
@@ -33,13 +34,34 @@ def ldrm_light_objects(scene, only_enabled=True) -> list:
     return out
 
 
+_UNSAFE = re.compile(r'[\x00-\x1f<>:"/\\|?*]')
+
+
+def folder_name(name: str) -> str:
+    """A folder name for a light: its name with only the characters no file system accepts replaced, so
+    'Torch 1', 'Fackel' and non-ASCII names keep their spelling."""
+    clean = _UNSAFE.sub("_", name).strip(" .")
+    return clean or "light"
+
+
+def _raw_folder(light) -> str:
+    return light.ldrm.directory or f"//ldrm/{folder_name(light.name)}/"
+
+
 def bake_folder(light) -> str:
     """Absolute bake folder of ``light``: its Bake Folder, or //ldrm/<light name>/."""
-    raw = light.ldrm.directory or f"//ldrm/{bpy.path.clean_name(light.name)}/"
+    raw = _raw_folder(light)
     if raw.startswith("//") and not bpy.data.filepath:
         raise BakeIOError("save the blend file first: the bake goes to a folder relative to it "
                           f"({raw}); or set an absolute Bake Folder")
-    return os.path.normpath(bpy.path.abspath(raw))
+    path = os.path.normpath(bpy.path.abspath(raw))
+    for other in bpy.data.lights:
+        if other == light or getattr(other, "ldrm", None) is None or not other.ldrm.enabled:
+            continue
+        if os.path.normcase(os.path.normpath(bpy.path.abspath(_raw_folder(other)))) == os.path.normcase(path):
+            raise BakeIOError(f"lights '{light.name}' and '{other.name}' would bake into the same folder "
+                              f"{raw}; rename one of them or give one its own Bake Folder")
+    return path
 
 
 def scene_frames(scene) -> tuple[int, int]:

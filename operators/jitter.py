@@ -73,8 +73,7 @@ def apply_jitter(obj, scene) -> int:
 
 
 class LDRM_OT_shadow_jitter(bpy.types.Operator):
-    """Make the active light wander around its rest position so its shadows dance (keyframes on Delta
-    Location over the scene's frame range; re-running replaces them)"""
+    """Make the light wander around its rest position so its shadows dance (Delta Location keyframes)"""
 
     bl_idname = "ldrm.shadow_jitter"
     bl_label = "Dancing Shadows"

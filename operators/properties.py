@@ -11,6 +11,7 @@ import bpy
 from bpy.props import BoolProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
 
 from ..ldrm_addon.params import LdrmParams, field_info
+from ..node_groups import light_tree
 
 # Engine fields whose value comes from the scene, not from the light.
 _FROM_SCENE = ("fps",)
@@ -40,17 +41,29 @@ def _engine_properties() -> dict:
     return props
 
 
+def _enabled_update(self, context):
+    light = self.id_data
+    if self.enabled:
+        light_tree.reattach(light)
+    else:
+        light_tree.detach(light)
+
+
+def _strength_update(self, context):
+    light_tree.set_strength(self.id_data)
+
+
 class LdrmLightSettings(bpy.types.PropertyGroup):
     __annotations__ = {
         "enabled": BoolProperty(
-            name="LDRM", default=False,
+            name="LDRM", default=False, update=_enabled_update,
             description="Make this point light a Local Dynamic Radiance Map: its light varies by direction and "
-                        "time like fire, from a baked cube map (Cycles)"),
+                        "time like fire, from a baked cube map (Cycles). Off: a plain point light again"),
         "directory": StringProperty(
             name="Bake Folder", subtype="DIR_PATH", default="",
             description="Where the baked maps go. Empty: //ldrm/<light name>/ beside the blend file"),
         "strength": FloatProperty(
-            name="Strength", default=1.0, min=0.0, soft_max=10.0,
+            name="Strength", default=1.0, min=0.0, soft_max=10.0, update=_strength_update,
             description="Multiplies the map's radiance in the light's node tree (1 keeps the lamp's power)"),
         **_engine_properties(),
         "jitter_amplitude": FloatProperty(
@@ -65,8 +78,11 @@ class LdrmLightSettings(bpy.types.PropertyGroup):
             description="The node group that projects this light's baked map (managed by LDRM)"),
         "image": PointerProperty(type=bpy.types.Image, name="Map Image",
                                  description="The baked cube-map sequence (managed by LDRM)"),
-        "baked_first": IntProperty(name="First Baked Frame", default=0),
-        "baked_last": IntProperty(name="Last Baked Frame", default=-1),
+        "baked_first": IntProperty(name="First Baked Frame", default=0, options={"HIDDEN"},
+                                   description="First frame of the last successful bake (set by LDRM)"),
+        "baked_last": IntProperty(name="Last Baked Frame", default=-1, options={"HIDDEN"},
+                                  description="Last frame of the last successful bake; below the first when "
+                                              "nothing is baked (set by LDRM)"),
     }
 
 

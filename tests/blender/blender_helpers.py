@@ -187,11 +187,11 @@ def coded_atlas(layout, colours=FACE_COLOURS):
     return colours[face].astype(np.float32)
 
 
-def classify(px, colours=FACE_COLOURS):
-    """Index of the nearest colour of each pixel, after scaling the pixel to unit maximum (so brightness does
-    not matter, only which channels are lit)."""
-    p = np.asarray(px, dtype=np.float64)[..., :3]
-    p = p / np.maximum(p.max(axis=-1, keepdims=True), 1e-12)
+def classify(values, colours=FACE_COLOURS):
+    """Index of the nearest colour to each pixel. Pass the map's value (render with LDRM on / render off), not a
+    bare render: at a face edge the filter mixes two faces' colours, and such a mix is still nearest to the
+    colour that has the larger share, whereas a brightness-normalised mix of red and green would look yellow."""
+    p = np.asarray(values, dtype=np.float64)[..., :3]
     d = np.linalg.norm(p[..., None, :] - colours[None, None], axis=-1)
     return d.argmin(axis=-1)
 
