@@ -98,9 +98,9 @@ class LDRM_OT_bake(bpy.types.Operator):
                 return self._job is not None or bool(self._pending)
 
     def _abort(self) -> None:
-        if getattr(self, "_job", None) is not None:
-            self._job.bake.abort()
-            self._job = None
+        # The frames written so far stay in the hidden staging folder, so baking again resumes; the previous
+        # bake stays in place until a complete new one replaces it.
+        self._job = None
 
     def _summary(self) -> str:
         names = ", ".join(o.name for o in self._lights)
@@ -144,7 +144,7 @@ class LDRM_OT_bake(bpy.types.Operator):
         if event.type == "ESC":
             self._abort()
             self._end(context)
-            self.report({"WARNING"}, str(CancelledError("bake cancelled; the previous bake is unchanged")))
+            self.report({"WARNING"}, str(CancelledError("bake cancelled; the previous bake is unchanged, and baking again resumes")))
             return {"CANCELLED"}
         if event.type != "TIMER":
             return {"PASS_THROUGH"}

@@ -214,7 +214,11 @@ def test_failed_bake_keeps_the_last_good_bake(ldrm, tmp_path, monkeypatch):
         bpy.ops.ldrm.bake()
 
     assert _hashes(folder) == good
-    assert sorted(os.listdir(tmp_path / "ldrm")) == [light.name], "a staging folder was left behind"
+    # Only the hidden staging folder of the interrupted bake is left, holding the two frames it finished
+    # (kept so that baking again resumes); no swap folder, nothing else.
+    assert sorted(os.listdir(tmp_path / "ldrm")) == [f".{light.name}.partial", light.name]
+    staged = sorted(p for p in os.listdir(tmp_path / "ldrm" / f".{light.name}.partial") if p.endswith(".exr"))
+    assert staged == ["ldrm_0001.exr", "ldrm_0002.exr"]
     assert (light.ldrm.image.filepath, _tex(light).image.name, light.ldrm.baked_first, light.ldrm.baked_last,
             _state(light)) == good_state
     after = bh.render(tmp_path / "after.exr", 2)

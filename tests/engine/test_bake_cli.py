@@ -16,6 +16,7 @@ import ldrm_addon
 from ldrm_addon.bake import bake_ldrm
 from ldrm_addon.cubemap import FACE_NAMES, CubeLayout
 from ldrm_addon.errors import BakeIOError, CancelledError
+from ldrm_addon.imageio import read_image, sha256_file
 from ldrm_addon.ldrm import LdrmGenerator
 from ldrm_addon.params import LdrmParams
 
@@ -221,7 +222,7 @@ def test_cancelled_bake_keeps_previous_bake(tmp_path):
         bake_ldrm(LdrmParams(size=8, seed=1), out, 1, 5, should_cancel=should_cancel)
     assert len(calls) == 3
     assert hashes(out) == before
-    assert sorted(os.listdir(tmp_path)) == ["bake"]  # no staging or swap folder left behind
+    _assert_only_valid_partial(tmp_path, {1, 2})
 
 
 def test_failing_bake_keeps_previous_bake(tmp_path):
@@ -236,7 +237,21 @@ def test_failing_bake_keeps_previous_bake(tmp_path):
     with pytest.raises(RuntimeError, match="disk on fire"):
         bake_ldrm(LdrmParams(size=8, seed=1), out, 1, 4, progress=progress)
     assert hashes(out) == before
-    assert sorted(os.listdir(tmp_path)) == ["bake"]
+    _assert_only_valid_partial(tmp_path, {1, 2})
+
+
+def _assert_only_valid_partial(tmp_path, frames):
+    """A stopped bake leaves no swap folder, and its staging folder holds exactly the frames it finished,
+    each complete (it reads back) and journalled with its hash, for the next run to resume from."""
+    assert sorted(os.listdir(tmp_path)) == [".bake.partial", "bake"]
+    staging = tmp_path / ".bake.partial"
+    frames_on_disk = {int(p.stem.split("_")[1]) for p in staging.glob("ldrm_*.exr")}
+    assert frames_on_disk == frames
+    for p in staging.glob("ldrm_*.exr"):
+        assert read_image(p).shape == (20, 30, 3)
+    journal = [json.loads(line) for j in staging.glob("journal-*.jsonl") for line in j.read_text().splitlines()]
+    assert {e["frame"] for e in journal} == frames
+    assert all(e["sha256"] == sha256_file(staging / e["file"]) for e in journal)
 
 
 def test_successful_rebake_replaces_previous_bake(tmp_path):
