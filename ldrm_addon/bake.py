@@ -13,6 +13,7 @@ import os
 import re
 import shutil
 import socket
+import sys
 import time
 from pathlib import Path
 from typing import Callable, Iterator
@@ -103,9 +104,15 @@ class FrameBake:
             if not same:  # another job's (or a corrupt) leftover: start clean so no stale frame is swapped in
                 shutil.rmtree(self.staging)
         atomic_target(job)
+        self._remove_temporaries()
         if not job.is_file():
             write_json(job, {"job_key": self.key, "file_pattern": self.pattern})
         self._load_journals()
+
+    def _remove_temporaries(self) -> None:
+        """Half-written files of a killed writer (atomic writes leave only these hidden temporaries)."""
+        for p in self.staging.glob(".*.tmp*"):
+            p.unlink(missing_ok=True)
 
     def _load_journals(self) -> None:
         """Adopt every journalled frame whose file is still there with the recorded hash."""
@@ -238,7 +245,8 @@ class FrameBake:
         kind, spec = self.worker
         ctx = mp.get_context("spawn")
         with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
-            pending = {pool.submit(_bake_frames, kind, spec, str(self.staging), self.pattern, self.bits, c)
+            work = _worker_entry()
+            pending = {pool.submit(work, kind, spec, str(self.staging), self.pattern, self.bits, c)
                        for c in chunks}
             try:
                 while pending:
@@ -276,6 +284,7 @@ class FrameBake:
                          "files": self.files})
         for p in list(self.staging.glob("journal-*.jsonl")) + [self.staging / "job.json"]:
             p.unlink(missing_ok=True)
+        self._remove_temporaries()
         write_json(self.staging / MANIFEST, manifest)
         old = self.out_dir.parent / f".{self.out_dir.name}.old"
         if old.exists():
@@ -302,6 +311,21 @@ def _make_compute(kind: str, spec: dict):
         gen = LdrmGenerator(LdrmParams.from_dict(spec))
         return lambda frame: _ldrm_frame(gen, frame)
     raise ParameterError(f"no parallel worker for bakes of kind {kind!r}")
+
+
+def _worker_entry():
+    """``_bake_frames`` as the top-level module ``ldrm_addon.bake``, which a fresh worker process can import.
+
+    Inside Blender this engine is ``bl_ext.<repo>.ldrm.ldrm_addon`` (or a package loaded by path), names a spawned
+    interpreter cannot import; with the extension's folder on ``sys.path`` (which spawn passes on to workers) the
+    engine is importable on its own, numpy and OpenImageIO being all it needs.
+    """
+    import importlib
+
+    root = str(Path(__file__).resolve().parent.parent)
+    if root not in sys.path:
+        sys.path.append(root)
+    return importlib.import_module("ldrm_addon.bake")._bake_frames
 
 
 def _bake_frames(kind: str, spec: dict, staging: str, pattern: str, bits: str, frames: list[int]):

@@ -1,0 +1,183 @@
+"""Batch baking without the UI: ``blender -c ldrm bake FILE.blend ...`` and ``python -m ldrm_addon bake-scene``.
+
+    blender -c ldrm bake FILE.blend [--frames A-B] [--lights NAME ...] [--jobs N] [--save] [--chunk C-D]
+
+Bakes the LDRM maps of the file's LDRM point lights (all enabled ones, or those named) over the scene's frame
+range (or ``--frames``), attaches them, writes the dancing-shadow keys, and saves the file with ``--save``.
+Exit status 0 on success; otherwise a one-line ``error: ...`` saying what to change (2 for bad input).
+
+Render-farm chunks: ``--chunk C-D`` bakes only frames C..D of the bake and stops (nothing is attached or
+saved); frames land, hash-checked, in the bake's staging folder. Run the same command without ``--chunk``
+afterwards (the farm job's last task): it finds every frame already baked, verifies the hashes, and commits,
+attaches and saves. Any frame range baked alone gives the same bytes as the same frames of a full bake.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+import bpy
+
+from ..ldrm_addon import validate
+from ..ldrm_addon.bake import LDRM_PATTERN, ldrm_frame_bake
+from ..ldrm_addon.errors import LdrmError, ParameterError
+from ..node_groups import light_tree
+from .common import bake_folder, is_point_light, ldrm_light_objects
+from .jitter import apply_jitter
+from .properties import ldrm_params
+
+COMMAND = "ldrm"
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        raise ParameterError(message)
+
+
+def build_parser(prog: str = "blender -c ldrm") -> argparse.ArgumentParser:
+    parser = _Parser(prog=prog, description="Bake ldrm's LDRM maps of a .blend file without the UI.")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
+    p = sub.add_parser("bake", help="bake and attach the LDRM lights of a .blend file",
+                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("blend", metavar="FILE.blend", help="the .blend file to bake")
+    p.add_argument("--frames", metavar="A-B", help="frame range to bake (default: the scene's frame range)")
+    p.add_argument("--lights", nargs="+", metavar="NAME", help="bake only these light objects (default: every "
+                                                              "point light with LDRM enabled)")
+    p.add_argument("--jobs", type=int, default=1, metavar="N", help="worker processes for independent frames")
+    p.add_argument("--save", action="store_true", help="save the .blend after attaching the bakes")
+    p.add_argument("--chunk", metavar="C-D", help="render-farm chunk: bake only these frames of the range, "
+                                                  "then stop (a run without --chunk finishes the bake)")
+    p.add_argument("--scene", metavar="NAME", help="scene to bake (default: the file's active scene)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    return parser
+
+
+class TextProgress:
+    """Frames done and total, rate and ETA, one line per update, at most every ``interval`` seconds."""
+
+    def __init__(self, label: str, stream=sys.stdout, interval: float = 0.5):
+        self.label, self.stream, self.interval = label, stream, interval
+        self.t0 = time.perf_counter()
+        self._last = -1e9
+
+    def __call__(self, done: int, total: int, frame: int) -> None:
+        now = time.perf_counter()
+        if done < total and now - self._last < self.interval:
+            return
+        self._last = now
+        el = now - self.t0
+        rate = done / el if el > 0 else 0.0
+        eta = (total - done) / rate if rate > 0 else float("nan")
+        print(f"{self.label}: {done}/{total} frames, {rate:.1f} frames/s, ETA {eta:.0f} s", file=self.stream,
+              flush=True)
+
+
+def _open(path: str):
+    path = os.path.abspath(path)
+    if not os.path.isfile(path):
+        raise ParameterError(f"{path} does not exist; give the path of a .blend file")
+    # use_scripts=False: batch bakes run with auto-run off; ldrm needs no scripts in the file (no drivers).
+    bpy.ops.wm.open_mainfile(filepath=path, load_ui=False, use_scripts=False)
+
+
+def _select_lights(scene, names: list[str] | None) -> list:
+    if not names:
+        objs = ldrm_light_objects(scene)
+        if not objs:
+            raise ParameterError(f"{os.path.basename(bpy.data.filepath)} has no point light with LDRM enabled; "
+                                 f"enable LDRM on a point light (Light Properties > LDRM Fire Light) or name "
+                                 f"lights with --lights")
+        return objs
+    out = []
+    for name in names:
+        obj = scene.objects.get(name)
+        if obj is None:
+            raise ParameterError(f"scene '{scene.name}' has no object named '{name}'; check --lights")
+        if not is_point_light(obj):
+            kind = obj.data.type.lower() + " light" if obj.type == "LIGHT" else obj.type.lower()
+            raise ParameterError(f"'{name}' is a {kind}; LDRM needs a point light")
+        if obj.data not in [o.data for o in out]:
+            out.append(obj)
+    return out
+
+
+def bake_file(args) -> int:
+    _open(args.blend)
+    scene = bpy.data.scenes.get(args.scene) if args.scene else bpy.context.scene
+    if scene is None:
+        raise ParameterError(f"no scene named '{args.scene}'; check --scene")
+    first, last = validate.parse_frame_range(args.frames) if args.frames else (scene.frame_start, scene.frame_end)
+    chunk = validate.parse_frame_range(args.chunk) if args.chunk else None
+    jobs = validate.integer("--jobs", args.jobs, 1, 256)
+    objs = _select_lights(scene, args.lights)
+    finished = []
+    for obj in objs:
+        light = obj.data
+        params = ldrm_params(light, scene)
+        folder = bake_folder(light)
+        fb = ldrm_frame_bake(params, folder, first, last, only=chunk)
+        label = f"{obj.name} LDRM"
+        if fb.reused and not args.quiet:
+            print(f"{label}: {fb.reused} frame(s) reused from the previous bake", flush=True)
+        if fb.total and not args.quiet:
+            print(f"{label}: baking {fb.total} frame(s) into {folder}", flush=True)
+        manifest = fb.run(None if args.quiet else TextProgress(label), jobs=jobs, commit=chunk is None)
+        if manifest is None:
+            continue
+        light_tree.attach(light, light_tree.bake_first_file(folder, LDRM_PATTERN, first), params.size,
+                          params.border, first, last - first + 1, first, sequence=True)
+        light.ldrm.baked_first, light.ldrm.baked_last = first, last
+        light.ldrm.enabled = True
+        for o in scene.objects:
+            if o.data is light:
+                apply_jitter(o, scene)
+        finished.append(obj.name)
+    if chunk is not None:
+        print(f"baked chunk {chunk[0]}-{chunk[1]} of {len(objs)} light(s); run without --chunk to finish",
+              flush=True)
+        return 0
+    if args.save:
+        bpy.ops.wm.save_mainfile()
+    print(f"baked {', '.join(finished)} (frames {first}-{last})" + (f"; saved {bpy.data.filepath}"
+                                                                    if args.save else ""), flush=True)
+    return 0
+
+
+def run(argv: list[str], prog: str = "blender -c ldrm") -> int:
+    """Run a batch command; returns the exit status (errors print one ``error:`` line to stderr)."""
+    try:
+        args = build_parser(prog).parse_args(argv)
+        return bake_file(args)
+    except ParameterError as exc:
+        print(f"error: {exc}", file=sys.stderr, flush=True)
+        return 2
+    except (LdrmError, RuntimeError, OSError) as exc:
+        msg = str(exc).strip().splitlines()
+        print(f"error: {msg[-1] if msg else type(exc).__name__}", file=sys.stderr, flush=True)
+        return 1
+    except SystemExit as exc:  # --help
+        return int(exc.code or 0)
+
+
+def cli_command(argv: list[str]) -> int:
+    """Entry point of ``blender -c ldrm ...`` (bpy.utils.register_cli_command)."""
+    return run(list(argv))
+
+
+_handle = None
+
+
+def register():
+    global _handle
+    if hasattr(bpy.utils, "register_cli_command"):
+        _handle = bpy.utils.register_cli_command(COMMAND, cli_command)
+
+
+def unregister():
+    global _handle
+    if _handle is not None:
+        bpy.utils.unregister_cli_command(_handle)
+        _handle = None

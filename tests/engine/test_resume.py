@@ -1,0 +1,146 @@
+"""Resume, reuse, render-farm chunks and parallel baking (issue 5): a bake that stops part-way and runs again
+finishes without recomputing valid frames, never leaves a truncated frame, and gives the same bytes as one
+uninterrupted bake."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from ldrm_addon.bake import bake_ldrm, ldrm_frame_bake
+from ldrm_addon.imageio import read_image, sha256_file
+from ldrm_addon.params import LdrmParams
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+PARAMS = LdrmParams(size=8, seed=4)
+
+
+def hashes(folder):
+    return {p: sha256_file(os.path.join(folder, p)) for p in sorted(os.listdir(folder))}
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    out = tmp_path_factory.mktemp("ref") / "bake"
+    bake_ldrm(PARAMS, out, 1, 12)
+    return hashes(out)
+
+
+class Boom(Exception):
+    pass
+
+
+def counting(fb, fail_after=None):
+    """Wrap ``fb.compute`` to count calls and optionally die after ``fail_after`` frames."""
+    calls = []
+    real = fb.compute
+
+    def compute(frame):
+        if fail_after is not None and len(calls) >= fail_after:
+            raise Boom(f"killed before frame {frame}")
+        calls.append(frame)
+        return real(frame)
+
+    fb.compute = compute
+    return calls
+
+
+def test_interrupted_bake_resumes_without_recomputing(tmp_path, reference):
+    out = tmp_path / "bake"
+    fb = ldrm_frame_bake(PARAMS, out, 1, 12)
+    calls = counting(fb, fail_after=5)
+    with pytest.raises(Boom):
+        fb.run()
+    assert calls == [1, 2, 3, 4, 5] and not out.exists()
+    fb2 = ldrm_frame_bake(PARAMS, out, 1, 12)
+    assert fb2.total == 7, "the five frames already written should be kept"
+    calls2 = counting(fb2)
+    fb2.run()
+    assert calls2 == list(range(6, 13))
+    assert hashes(out) == reference
+
+
+def test_corrupt_staged_frame_is_baked_again(tmp_path, reference):
+    out = tmp_path / "bake"
+    fb = ldrm_frame_bake(PARAMS, out, 1, 12)
+    counting(fb, fail_after=4)
+    with pytest.raises(Boom):
+        fb.run()
+    staged = tmp_path / ".bake.partial" / "ldrm_0002.exr"
+    staged.write_bytes(staged.read_bytes()[:100])  # truncated by something else
+    (tmp_path / ".bake.partial" / ".ldrm_0005.abc.tmp.exr").write_bytes(b"half")  # a killed writer's temp
+    fb2 = ldrm_frame_bake(PARAMS, out, 1, 12)
+    calls = counting(fb2)
+    fb2.run()
+    assert calls == [2] + list(range(5, 13))
+    assert hashes(out) == reference
+
+
+def test_changed_parameters_do_not_resume(tmp_path):
+    out = tmp_path / "bake"
+    fb = ldrm_frame_bake(PARAMS, out, 1, 12)
+    counting(fb, fail_after=4)
+    with pytest.raises(Boom):
+        fb.run()
+    fb2 = ldrm_frame_bake(LdrmParams(size=8, seed=5), out, 1, 12)
+    assert fb2.total == 12
+
+
+def test_extending_a_bake_reuses_its_valid_frames(tmp_path, reference):
+    out = tmp_path / "bake"
+    bake_ldrm(PARAMS, out, 1, 6)
+    (out / "ldrm_0003.exr").write_bytes(b"corrupt")
+    fb = ldrm_frame_bake(PARAMS, out, 1, 12)
+    assert fb.reused == 5
+    calls = counting(fb)
+    fb.run()
+    assert calls == [3] + list(range(7, 13))
+    assert hashes(out) == reference
+
+
+def test_farm_chunks_then_finish_equal_a_full_bake(tmp_path, reference):
+    out = tmp_path / "bake"
+    for chunk in ((7, 12), (1, 3), (4, 6)):  # in any order, as farm tasks finish
+        assert bake_ldrm(PARAMS, out, 1, 12, only=chunk) is None or chunk == (4, 6)
+    if not (out / "manifest.json").exists():
+        fb = ldrm_frame_bake(PARAMS, out, 1, 12)
+        calls = counting(fb)
+        fb.run()
+        assert calls == []
+    assert hashes(out) == reference
+
+
+def test_parallel_bake_gives_the_same_bytes(tmp_path, reference):
+    out = tmp_path / "bake"
+    bake_ldrm(PARAMS, out, 1, 12, jobs=2)
+    assert hashes(out) == reference
+
+
+def test_killed_process_leaves_no_truncated_frame_and_resumes(tmp_path):
+    """SIGKILL a real bake part-way: every frame file in staging reads back whole, and the next run finishes
+    with the same bytes as an uninterrupted bake."""
+    out, ref = tmp_path / "bake", tmp_path / "ref"
+    args = [sys.executable, "-m", "ldrm_addon", "bake-ldrm", "--frames", "1-400", "--size", "48", "--quiet"]
+    proc = subprocess.Popen(args + ["--out", str(out)], cwd=ROOT)
+    staging = tmp_path / ".bake.partial"
+    deadline = time.time() + 60
+    while time.time() < deadline and len(list(staging.glob("ldrm_*.exr"))) < 20:
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    done = sorted(staging.glob("ldrm_*.exr"))
+    assert 20 <= len(done) < 400, "the kill was meant to land part-way"
+    for p in done:
+        assert read_image(p).shape == (2 * 50, 3 * 50, 3)
+    journal = [json.loads(line) for j in staging.glob("journal-*.jsonl")
+               for line in j.read_text().splitlines() if line.strip()]
+    assert len(journal) >= len(done) - 1  # at most the frame being journalled when killed
+    r = subprocess.run(args + ["--out", str(out)], cwd=ROOT, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    subprocess.run(args + ["--out", str(ref)], cwd=ROOT, check=True)
+    assert hashes(out) == hashes(ref)
+    assert sorted(os.listdir(tmp_path)) == ["bake", "ref"]
