@@ -58,11 +58,17 @@ class LdrmGenerator:
     def time(self, frame: int) -> float:
         return float(frame) / self.params.fps
 
+    def _heat(self, n: NDArray) -> NDArray[np.float32]:
+        p = self.params
+        return (0.5 + 0.5 * np.tanh(np.float32(p.contrast) * n + np.float32(p.bias))).astype(np.float32)
+
+    def _intensity(self, heat: NDArray) -> NDArray[np.float32]:
+        p = self.params
+        return np.float32(1.0 - p.depth) + np.float32(p.depth) * heat ** np.float32(p.gamma)
+
     def heat(self, frame: int) -> NDArray[np.float32]:
         """Heat in [0, 1] per atlas texel (before colour and normalisation)."""
-        p = self.params
-        n = self._fbm(self.time(frame) * p.speed)
-        return (0.5 + 0.5 * np.tanh(np.float32(p.contrast) * n + np.float32(p.bias))).astype(np.float32)
+        return self._heat(self._fbm(self.time(frame) * self.params.speed))
 
     def level(self, frame: int) -> float:
         """Global flicker level: the target mean luminance of the frame."""
@@ -72,23 +78,45 @@ class LdrmGenerator:
         n = self.noise.fbm4(*_LEVEL_POINT, self.time(frame) * p.flicker_speed, octaves=_LEVEL_OCTAVES)
         return max(0.0, 1.0 + p.flicker * float(n))
 
+    def _scale(self, frame: int, intensity: NDArray) -> tuple[float, bool]:
+        """Factor that brings the frame's mean luminance to ``level``, and whether to fall back to uniform."""
+        level = self.level(frame)
+        if not self.params.energy_preserving:
+            return level, False
+        mean = float(np.sum(self._weights * intensity))
+        # Only depth = 1 with every direction at heat 0 can make the mean vanish; then fall back to uniform.
+        if mean > 1e-30:
+            return level / mean, False
+        return level, level > 0.0
+
     def frame(self, frame: int) -> NDArray[np.float32]:
         """Linear Rec.709 radiance, shape (height, width, 3), float32, finite and within the half-float range."""
-        p = self.params
         heat = self.heat(frame)
-        intensity = np.float32(1.0 - p.depth) + np.float32(p.depth) * heat ** np.float32(p.gamma)
-        level = self.level(frame)
-        if p.energy_preserving:
-            mean = float(np.sum(self._weights * intensity))
-            # Only depth = 1 with every direction at heat 0 can make the mean vanish; then fall back to uniform.
-            scale = level / mean if mean > 1e-30 else 0.0
-            if scale == 0.0 and level > 0.0:
-                intensity = np.ones_like(intensity)
-                scale = level
-        else:
-            scale = level
+        intensity = self._intensity(heat)
+        scale, uniform = self._scale(frame, intensity)
+        if uniform:
+            intensity = np.ones_like(intensity)
         rgb = self.table(heat) * (intensity * np.float32(scale))[..., None]
         return np.clip(rgb, 0.0, HALF_MAX, out=rgb)
+
+    def radiance_at(self, directions: NDArray, frame: int, scale: float | None = None) -> NDArray[np.float64]:
+        """The continuous LDRM function at arbitrary light-local ``directions`` (..., 3), in float64: what the
+        atlas samples. ``scale`` is the frame's normalisation factor (default: the one the baked frame uses),
+        so comparing with a lookup in ``frame()`` measures the discretisation alone."""
+        p = self.params
+        d = np.asarray(directions, dtype=np.float64)
+        d = d / np.linalg.norm(d, axis=-1, keepdims=True)
+        q = d * p.frequency
+        n = self.noise.fbm4(q[..., 0], q[..., 1], q[..., 2], self.time(frame) * p.speed, octaves=p.octaves,
+                            lacunarity=p.lacunarity, gain=p.gain, dtype=np.float64)
+        heat = 0.5 + 0.5 * np.tanh(p.contrast * n + p.bias)
+        intensity = (1.0 - p.depth) + p.depth * heat ** p.gamma
+        if scale is None:
+            scale, uniform = self._scale(frame, self._intensity(self.heat(frame)))
+            if uniform:
+                intensity = np.ones_like(intensity)
+        rgb = self.table(heat, dtype=np.float64) * (intensity * scale)[..., None]
+        return np.clip(rgb, 0.0, HALF_MAX)
 
     def mean_luminance(self, rgb: NDArray) -> float:
         """Solid-angle-weighted mean luminance of a frame (interior texels only)."""
