@@ -1,0 +1,176 @@
+"""``python -m ldrm_addon report``: speed against error, measured on this machine.
+
+For LDRM cube sizes (16 to 1024) x octave counts, the bake time per frame (compute and file writing) and the
+lookup error against the continuous LDRM function (:func:`ldrm_addon.autosize.measure_error`: random directions,
+the renderer's face selection and bilinear filtering, max and RMS relative to the radiance range). Printed as a
+table, written as CSV and Markdown, and plotted to a PNG (time per frame against max error, log-log). The flame
+lattice part (``report_flame``) measures lattice size against time and against error relative to a fine
+reference.
+
+This module is a report: the engine never imports it.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import math
+import os
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .autosize import measure_error
+from .bake import ldrm_frame_bake
+from .params import LdrmParams
+
+SIZES = (16, 32, 64, 128, 256, 512, 1024)
+OCTAVES = (1, 3, 5)
+QUICK_SIZES = (16, 32, 64, 128)
+QUICK_OCTAVES = (1, 3)
+
+
+def time_per_frame(params: LdrmParams, frames: int) -> tuple[float, float]:
+    """Mean compute and write seconds per frame over ``frames`` frames after a warm-up frame."""
+    with tempfile.TemporaryDirectory() as tmp:
+        fb = ldrm_frame_bake(params, os.path.join(tmp, "bake"), 1, frames + 1, resume=False)
+        fb.step()
+        fb.compute_s = fb.write_s = 0.0
+        while fb.step():
+            pass
+        fb.abort()
+    return fb.compute_s / frames, fb.write_s / frames
+
+
+def ldrm_rows(sizes, octaves, frames: int, samples: int) -> list[dict]:
+    rows = []
+    for oc in octaves:
+        for size in sizes:
+            p = dataclasses.replace(LdrmParams(), size=size, octaves=oc)
+            tc, tw = time_per_frame(p, frames if size <= 256 else max(2, frames // 4))
+            err = measure_error(p, size, samples=samples)
+            rows.append({"octaves": oc, "size": size, "compute_ms": 1e3 * tc, "write_ms": 1e3 * tw,
+                         "frame_ms": 1e3 * (tc + tw), "max_error": err["max"], "rms_error": err["rms"]})
+    return rows
+
+
+def write_table(rows: list[dict], out: Path, name: str, columns: list[tuple[str, str, str]]) -> str:
+    """CSV and Markdown files of ``rows``; returns the Markdown. ``columns``: (key, header, format)."""
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / f"{name}.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow([k for k, _, _ in columns])
+        for r in rows:
+            w.writerow([r[k] for k, _, _ in columns])
+    lines = ["| " + " | ".join(h for _, h, _ in columns) + " |",
+             "|" + "|".join("---:" for _ in columns) + "|"]
+    for r in rows:
+        lines.append("| " + " | ".join(format(r[k], fmt) for k, _, fmt in columns) + " |")
+    md = "\n".join(lines) + "\n"
+    (out / f"{name}.md").write_text(md)
+    return md
+
+
+# ----- plot: numpy raster and OpenImageIO text, nothing beyond what Blender ships ----------------------------
+
+_COLOURS = [(0.12, 0.47, 0.71), (1.0, 0.5, 0.05), (0.17, 0.63, 0.17), (0.84, 0.15, 0.16), (0.58, 0.4, 0.74)]
+
+
+def loglog_plot(path: Path, series: dict[str, list[tuple[float, float, str]]], xlabel: str, ylabel: str,
+                title: str, hline: float | None = None, vline: float | None = None) -> Path:
+    """Lines of (x, y, point label) per series on log-log axes, written as a PNG."""
+    import OpenImageIO as oiio
+
+    W, H, x0, y0, w, h = 900, 560, 90, 50, 600, 430
+    img = np.ones((H, W, 3), dtype=np.float32)
+    xs = [p[0] for s in series.values() for p in s if p[0] > 0]
+    ys = [p[1] for s in series.values() for p in s if p[1] > 0]
+    if vline:
+        xs.append(vline)
+    if hline:
+        ys.append(hline)
+    lx = (math.floor(math.log10(min(xs))), math.ceil(math.log10(max(xs))))
+    ly = (math.floor(math.log10(min(ys))), math.ceil(math.log10(max(ys))))
+    texts = [(x0, y0 - 20, title, 16), (x0 + w // 2 - 60, y0 + h + 45, xlabel, 14), (8, y0 - 20, ylabel, 14)]
+
+    def to_px(x, y):
+        px = x0 + (math.log10(x) - lx[0]) / max(lx[1] - lx[0], 1) * w
+        py = y0 + h - (math.log10(y) - ly[0]) / max(ly[1] - ly[0], 1) * h
+        return int(round(px)), int(round(py))
+
+    for e in range(lx[0], lx[1] + 1):
+        px, _ = to_px(10.0 ** e, 10.0 ** ly[0])
+        img[y0:y0 + h, px] = 0.85
+        texts.append((px - 14, y0 + h + 20, f"1e{e}", 12))
+    for e in range(ly[0], ly[1] + 1):
+        _, py = to_px(10.0 ** lx[0], 10.0 ** e)
+        img[py, x0:x0 + w] = 0.85
+        texts.append((x0 - 44, py + 5, f"1e{e}", 12))
+    img[y0:y0 + h + 1, x0] = img[y0 + h, x0:x0 + w + 1] = 0.0
+    if hline:
+        _, py = to_px(10.0 ** lx[0], hline)
+        img[py, x0:x0 + w:3] = (0.8, 0.1, 0.1)
+    if vline:
+        px, _ = to_px(vline, 10.0 ** ly[0])
+        img[y0:y0 + h:3, px] = (0.8, 0.1, 0.1)
+    for k, (name, pts) in enumerate(series.items()):
+        col = _COLOURS[k % len(_COLOURS)]
+        pix = [to_px(x, y) for x, y, _ in pts if x > 0 and y > 0]
+        for (ax, ay), (bx, by) in zip(pix, pix[1:]):
+            for t in np.linspace(0.0, 1.0, 2 * max(abs(bx - ax), abs(by - ay)) + 1):
+                cx, cy = int(ax + t * (bx - ax)), int(ay + t * (by - ay))
+                img[cy - 1:cy + 1, cx - 1:cx + 1] = col
+        for (px, py), (_, _, label) in zip(pix, pts):
+            img[py - 3:py + 4, px - 3:px + 4] = col
+            if label:
+                texts.append((px + 5, py - 5, label, 11))
+        ly_ = y0 + 12 + 20 * k
+        img[ly_ - 2:ly_ + 2, x0 + w + 20:x0 + w + 45] = col
+        texts.append((x0 + w + 52, ly_ + 5, name, 13))
+    buf = oiio.ImageBuf(oiio.ImageSpec(W, H, 3, "float"))
+    buf.set_pixels(oiio.ROI(), img)
+    for x, y, text, size in texts:
+        oiio.ImageBufAlgo.render_text(buf, int(x), int(y), text, size, "", (0.0, 0.0, 0.0))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    from .imageio import write_image
+
+    write_image(path, buf.get_pixels(oiio.FLOAT) ** (1 / 2.2), bits="uint8")
+    return path
+
+
+LDRM_COLUMNS = [("octaves", "octaves", "d"), ("size", "face size", "d"), ("compute_ms", "compute ms", ".2f"),
+                ("write_ms", "write ms", ".2f"), ("frame_ms", "frame ms", ".2f"),
+                ("max_error", "max error", ".2e"), ("rms_error", "RMS error", ".2e")]
+
+
+def run(out: str | os.PathLike, quick: bool = False, include_flame: bool = True, stream=None) -> dict:
+    import sys
+
+    stream = stream or sys.stdout
+    out = Path(out)
+    sizes, octaves = (QUICK_SIZES, QUICK_OCTAVES) if quick else (SIZES, OCTAVES)
+    t0 = time.perf_counter()
+    rows = ldrm_rows(sizes, octaves, frames=4 if quick else 12, samples=5000 if quick else 20000)
+    md = write_table(rows, out, "ldrm_speed_error", LDRM_COLUMNS)
+    print("LDRM bake: time per frame against lookup error (relative to the radiance range)\n", file=stream)
+    print(md, file=stream)
+    series = {f"{oc} octave{'s' if oc > 1 else ''}": [(r["frame_ms"], r["max_error"], str(r["size"]))
+                                                       for r in rows if r["octaves"] == oc] for oc in octaves}
+    plot = loglog_plot(out / "ldrm_speed_error.png", series, "time per frame (ms)", "max error",
+                       "LDRM: time per frame against max lookup error (labels: face size)", hline=1e-3)
+    result = {"ldrm": rows, "plot": str(plot)}
+    if include_flame:
+        try:
+            from .flame_report import flame_rows
+        except ImportError:
+            flame_rows = None
+        if flame_rows is not None:
+            frows, fcols = flame_rows(quick)
+            fmd = write_table(frows, out, "flame_speed_error", fcols)
+            print("Flame lattice: size against time and error\n", file=stream)
+            print(fmd, file=stream)
+            result["flame"] = frows
+    print(f"written to {out} in {time.perf_counter() - t0:.0f} s", file=stream)
+    return result
