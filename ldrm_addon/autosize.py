@@ -24,7 +24,6 @@ import math
 import numpy as np
 
 from . import validate
-from .errors import ParameterError
 from .ldrm import LdrmGenerator
 from .params import LdrmParams
 

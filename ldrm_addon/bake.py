@@ -66,7 +66,8 @@ class FrameBake:
 
     def __init__(self, out_dir: str | os.PathLike, first: int, last: int, pattern: str,
                  compute: Callable[[int], tuple[np.ndarray, dict]], manifest: dict, bits: str = "half",
-                 only: tuple[int, int] | None = None, resume: bool = True, worker: tuple | None = None):
+                 only: tuple[int, int] | None = None, resume: bool = True, worker: tuple | None = None,
+                 write_options: dict | None = None):
         self.first, self.last = validate.frame_range(first, last)
         frame_file(pattern, self.first)
         self.out_dir = Path(out_dir).absolute()
@@ -75,6 +76,7 @@ class FrameBake:
         self._check_foreign(self.out_dir)
         self.staging = self.out_dir.parent / f".{self.out_dir.name}.partial"
         self.pattern, self.compute, self.bits, self.worker = pattern, compute, bits, worker
+        self.write_options = dict(write_options or {})  # extra write_image keywords (e.g. straight alpha)
         self.manifest = dict(manifest)
         self.key = job_key(self.manifest, pattern, bits)
         lo, hi = validate.frame_range(*only) if only is not None else (self.first, self.last)
@@ -193,7 +195,7 @@ class FrameBake:
     # ----- baking ---------------------------------------------------------------------------------------
     def _write(self, frame: int, pixels: np.ndarray, extra: dict) -> dict:
         name = frame_file(self.pattern, frame)
-        write_image(self.staging / name, pixels, bits=self.bits)
+        write_image(self.staging / name, pixels, bits=self.bits, **self.write_options)
         return {"frame": frame, "file": name, "sha256": sha256_file(self.staging / name), **extra}
 
     def step(self) -> bool:

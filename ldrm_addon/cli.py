@@ -1,9 +1,11 @@
 """``python -m ldrm_addon``: the engine's command line (no Blender needed).
 
     python -m ldrm_addon bake-ldrm --out DIR --frames 1-48 --size 64 [--seed S] [--frequency F] ...
+    python -m ldrm_addon bake-flame --out DIR --frames 1-48 --width 128 --height 256 --model classic|lbm ...
 
-Every field of :class:`~ldrm_addon.params.LdrmParams` is an option, documented from the same text as the
-Blender tooltips. Exit status 0 on success, 2 on bad input, 1 on other failures, with a one-line reason.
+Every field of :class:`~ldrm_addon.params.LdrmParams` (bake-ldrm) and :class:`~ldrm_addon.flame.FlameParams`
+(bake-flame) is an option, documented from the same text as the Blender tooltips. Exit status 0 on success,
+2 on bad input, 1 on other failures, with a one-line reason.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ import time
 
 from . import __version__, validate
 from .errors import LdrmError, ParameterError
+from .flame import FILE_FORMATS, MODELS, FlameParams
 from .params import LdrmParams, field_info
 
 
@@ -74,6 +77,18 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
+def _cmd_bake_flame(args) -> int:
+    from .flame import bake_flame
+    first, last = validate.parse_frame_range(args.frames)
+    values = {name: getattr(args, name) for name, *_ in field_info(FlameParams)}
+    params = FlameParams(**values)
+    progress = None if args.quiet else _Progress()
+    manifest = bake_flame(params, args.out, first, last, file_format=args.format, progress=progress)
+    print(f"baked {manifest['frames']['count']} flame frame(s) {first}-{last} ({params.width}x{params.height}, "
+          f"model {params.model}, {args.format}) into {args.out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="python -m ldrm_addon",
                                      description="ldrm: Local Dynamic Radiance Maps for fire light "
@@ -89,6 +104,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no per-frame progress lines")
     add_param_options(p, LdrmParams)
     p.set_defaults(func=_cmd_bake_ldrm)
+    q = sub.add_parser("bake-flame", help="bake a flame sprite sequence (RGBA EXR or PNG per frame + manifest)",
+                       description="Bake a flame sprite sequence, the paper's lattice fire (classic) or a "
+                                   "lattice-Boltzmann flame (lbm): one RGBA image per frame and a manifest.json "
+                                   "with parameters, alpha convention, flame power per frame and hashes.")
+    q.add_argument("--out", required=True, metavar="DIR", help="output folder (created; a previous bake there "
+                                                                "is replaced only when the new one succeeds)")
+    q.add_argument("--frames", required=True, metavar="A-B", help="frame range, e.g. 1-48 (inclusive)")
+    q.add_argument("--format", choices=FILE_FORMATS, default="exr",
+                   help="exr: linear half float, premultiplied alpha; png8/png16: sRGB, straight alpha. "
+                        "Default: exr")
+    q.add_argument("--quiet", action="store_true", help="no per-frame progress lines")
+    q.add_argument("--model", choices=MODELS, default=FlameParams().model,
+                   help=f"{FlameParams.__dataclass_fields__['model'].metadata['help']}. Default: "
+                        f"{FlameParams().model}")
+    add_param_options(q, FlameParams, skip=("model",))
+    q.set_defaults(func=_cmd_bake_flame)
     return parser
 
 

@@ -60,11 +60,13 @@ def atomic_target(path: Path):
 
 
 def write_image(path: str | os.PathLike, pixels: NDArray, bits: str = "half", compression: str = "zip",
-                channel_names: tuple[str, ...] | None = None) -> Path:
+                channel_names: tuple[str, ...] | None = None, straight_alpha: bool = False,
+                colorspace: str | None = None) -> Path:
     """Write ``pixels`` (height, width, channels), float, to ``path`` atomically.
 
     ``bits``: 'half' or 'float' for EXR (lossless 'zip' compression by default), 'uint8' or 'uint16' for PNG
-    (values are clipped to [0, 1] and rounded).
+    (values are clipped to [0, 1] and rounded). ``straight_alpha``: the RGBA pixels are not premultiplied (PNG
+    convention); without it OpenImageIO takes alpha as premultiplied and divides it out when writing a PNG.
     """
     oiio = _oiio()
     path = Path(path)
@@ -88,6 +90,10 @@ def write_image(path: str | os.PathLike, pixels: NDArray, bits: str = "half", co
     if channel_names:
         spec.channelnames = tuple(channel_names)
     spec.attribute("DateTime", "")  # an empty value keeps OpenImageIO from stamping the time: same bytes
+    if straight_alpha:
+        spec.attribute("oiio:UnassociatedAlpha", 1)
+    if colorspace:
+        spec.attribute("oiio:ColorSpace", colorspace)
     if path.suffix.lower() == ".exr":
         spec.attribute("compression", compression)
     atomic_target(path)

@@ -23,8 +23,6 @@ wrap-around.
 
 from __future__ import annotations
 
-from typing import Iterable
-
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 

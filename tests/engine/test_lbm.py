@@ -1,0 +1,203 @@
+"""Tests of ldrm_addon.lbm, the D2Q9 MRT + Smagorinsky flow with a D2Q5 temperature: conservation, the physics it
+claims (viscosity, Guo forcing, bounded temperature), the hard cases of the issue and the stable-region checks."""
+
+import math
+
+import numpy as np
+import pytest
+
+from ldrm_addon import lbm
+from ldrm_addon.errors import ParameterError
+from ldrm_addon.lbm import CX, TAU_MIN, U_HARD, U_MAX, WEIGHTS, LbmSolver, buoyancy_for_speed
+
+# Mass in a closed box: bounce-back returns every population, the collision conserves the zeroth moment, so only
+# float32 round-off remains (measured: 3e-9 relative after 10,000 heated steps). The issue's bound:
+TOL_MASS = 1e-5
+# Shear-wave decay against exp(-nu k^2 t): second-order lattice error at k = pi / 32, measured 0.1 %.
+TOL_VISCOSITY = 5e-3
+# Hydrostatic balance c_s^2 grad(rho) = F: measured 5e-5 relative (Guo forcing, incompressible equilibrium;
+# the rest is the fit over 32 cells and the 3000 steps of settling).
+TOL_HYDROSTATIC = 1e-3
+# The D2Q5 temperature is clipped to [0, 1] before every collision; streaming afterwards may over- and undershoot
+# by the lattice's dispersion (measured in the hard case: -0.03 and 1.29 at tau_T = 0.503): "bounded" is this
+# band around [0, 1] (images are clipped to [0, 1]).
+T_BAND = 0.5
+
+
+def heat_box(s: LbmSolver, rate=1.0, cx=None, w=8, h=5):
+    cx = s.nx // 2 if cx is None else cx
+    s.relax_temperature(slice(1, 1 + h), slice(cx - w // 2, cx + w // 2), np.float32(rate))
+
+
+def assert_bounded(s: LbmSolver):
+    t = s.temperature()
+    ux, uy = s.velocity()
+    assert np.isfinite(s.populations).all() and np.isfinite(t).all()
+    assert float(np.hypot(ux, uy).max()) <= U_HARD
+    assert -T_BAND <= float(t.min()) and float(t.max()) <= 1 + T_BAND
+
+
+def shear_wave(s: LbmSolver, amplitude=0.01):
+    """Equilibrium populations of u_x(y) = A sin(pi (y + 1/2) / ny): the slowest mode of a channel."""
+    y = np.arange(s.ny) + 0.5
+    ux = amplitude * np.sin(np.pi * y / s.ny)[:, None] * np.ones((1, s.nx))
+    cu = CX[:, None, None] * ux[None]
+    h = WEIGHTS[:, None, None] * (3 * cu + 4.5 * cu ** 2 - 1.5 * ux[None] ** 2)
+    s._grid(s._h[s._p])[:, 1:-1, 1:-1] = h
+    return np.sin(np.pi * y / s.ny)
+
+
+# ---------------------------------------------------------------------------------------------- conservation
+@pytest.mark.parametrize("tau", [TAU_MIN, 0.6])
+def test_mass_is_conserved_in_a_closed_box(tau):
+    s = LbmSolver(32, 64, tau=tau, smagorinsky=0.1, buoyancy=buoyancy_for_speed(U_MAX, 64), diffusivity=0.002,
+                  cooling=0.001, boundary="closed")
+    m0 = s.mass()
+    for k in range(5000):
+        heat_box(s, cx=12 + k % 7)  # a jittered source keeps the convection going
+        s.step()
+    ux, uy = s.velocity()
+    assert float(np.hypot(ux, uy).max()) > 0.02  # the box really convects
+    assert abs(s.mass() - m0) / m0 < TOL_MASS
+
+
+def test_mass_is_conserved_in_a_channel():
+    s = LbmSolver(48, 24, tau=0.55, smagorinsky=0.0, boundary="channel")
+    shear_wave(s, 0.05)
+    m0 = s.mass()
+    s.step(2000)
+    assert abs(s.mass() - m0) / m0 < TOL_MASS
+
+
+def test_rest_stays_at_rest():
+    s = LbmSolver(16, 16, tau=0.7, buoyancy=1e-4, boundary="closed")
+    s.step(50)
+    rest = np.broadcast_to(WEIGHTS.astype(np.float32)[:, None, None], s.populations.shape)
+    assert np.array_equal(s.populations, rest)  # exactly: h = f - w stays 0
+    assert not s.temperature().any()
+
+
+# ---------------------------------------------------------------------------------------------- physics
+@pytest.mark.parametrize("tau", [0.52, 0.6, 0.8])
+def test_viscosity_from_shear_wave_decay(tau):
+    s = LbmSolver(64, 32, tau=tau, smagorinsky=0.0, boundary="channel")
+    mode = shear_wave(s)
+    nu, k = (tau - 0.5) / 3, math.pi / s.ny
+    n = int(0.5 / (nu * k * k))  # decay to exp(-1/2)
+    a0 = float(s.velocity()[0][:, 10] @ mode)
+    s.step(n)
+    a1 = float(s.velocity()[0][:, 10] @ mode)
+    assert a1 / a0 == pytest.approx(math.exp(-nu * k * k * n), rel=TOL_VISCOSITY)
+
+
+def test_uniform_buoyancy_is_balanced_by_pressure():
+    """Guo forcing in a closed box at uniform temperature: no flow, c_s^2 d(rho)/dy = F_y."""
+    b = 2e-5
+    s = LbmSolver(16, 48, tau=0.8, smagorinsky=0.0, buoyancy=b, diffusivity=0.05, boundary="closed")
+    s.relax_temperature(slice(0, 48), slice(0, 16), np.float32(1.0))
+    s.step(3000)
+    ux, uy = s.velocity()
+    assert float(np.abs(ux).max()) < 1e-5 and float(np.abs(uy + b / 2).max()) < 1e-5  # u = j + F/2 = 0
+    rho = s.density()[8:40, 8].astype(np.float64)
+    slope = np.polyfit(np.arange(rho.size), rho, 1)[0]
+    assert slope / 3 == pytest.approx(b * float(s.temperature().mean()), rel=TOL_HYDROSTATIC)
+
+
+def test_relax_temperature_never_overshoots_its_target():
+    s = LbmSolver(16, 16, tau=0.6)
+    for _ in range(5):
+        s.relax_temperature(slice(2, 6), slice(2, 6), np.float32(1.0), target=0.75)
+    t = s.temperature()
+    assert float(t.max()) == pytest.approx(0.75, abs=1e-6)
+    assert float(t[0].max()) == 0.0
+
+
+def test_a_hot_bubble_rises():
+    s = LbmSolver(48, 96, tau=0.52, buoyancy=buoyancy_for_speed(0.15, 96), cooling=0.0, boundary="open",
+                  sponge=16)
+    for _ in range(600):
+        heat_box(s)  # rows 1-5
+        s.step()
+    rows, centroids = np.arange(s.ny), []
+    for _ in range(3):
+        s.step(500)
+        t = s.temperature()
+        centroids.append(float((t.sum(axis=1) * rows).sum() / t.sum()))
+    assert centroids[0] < centroids[1] < centroids[2] and centroids[2] > 18  # measured 10.6, 16.2, 21.0
+    assert float(s.velocity()[1].max()) > 0.02
+
+
+def test_runs_are_deterministic():
+    def run():
+        s = LbmSolver(24, 40, tau=0.51, buoyancy=buoyancy_for_speed(0.1, 40), boundary="open", sponge=8)
+        for k in range(300):
+            heat_box(s, cx=10 + k % 3)
+            s.step()
+        return s.populations, s.temperature()
+    (f1, t1), (f2, t2) = run(), run()
+    assert f1.tobytes() == f2.tobytes() and t1.tobytes() == t2.tobytes()
+
+
+# ---------------------------------------------------------------------------------------------- hard cases
+@pytest.mark.parametrize("boundary", ["open", "closed"])
+def test_hard_case_tau_near_half_strong_source_10000_steps(boundary):
+    """tau at its minimum (0.5 + 1e-3), the strongest source (T set to 1 every step) and buoyancy at the
+    Mach limit, 10,000 steps at 32 x 64: finite and bounded throughout, with and without the open boundaries."""
+    s = LbmSolver(32, 64, tau=TAU_MIN, smagorinsky=0.1, buoyancy=buoyancy_for_speed(U_MAX, 64),
+                  diffusivity=lbm.KAPPA_MIN, cooling=0.0005, boundary=boundary, sponge=8 if boundary == "open" else 0,
+                  check_every=16)
+    for k in range(10_000):
+        heat_box(s, rate=1.0, cx=13 + (k * 7) % 6, w=10)
+        s.step()
+        if k % 2500 == 0:
+            assert_bounded(s)
+    assert_bounded(s)
+    assert float(np.abs(s.velocity()[1]).max()) > 0.05  # it is a real, violent flow
+
+
+def test_instability_is_reported_not_propagated():
+    """A flow driven far outside the stable region stops with a clear error before any NaN appears."""
+    s = LbmSolver(16, 16, tau=TAU_MIN, smagorinsky=0.0, boundary="closed", check_every=1)
+    y = np.arange(16)[:, None]
+    ux = 0.45 * np.sign(np.sin(2 * np.pi * (y + 0.5) / 16)) * np.ones((1, 16))
+    cu = CX[:, None, None] * ux[None]
+    s._grid(s._h[s._p])[:, 1:-1, 1:-1] = WEIGHTS[:, None, None] * (3 * cu + 4.5 * cu ** 2 - 1.5 * ux[None] ** 2)
+    with pytest.raises(ParameterError, match="stable region.*raise the relaxation time"):
+        s.step(100)
+    assert np.isfinite(s.populations).all()
+
+
+# ---------------------------------------------------------------------------------------------- validation
+@pytest.mark.parametrize("kwargs, match", [
+    ({"tau": 0.5}, r"tau must be >= 0.501"),
+    ({"tau": TAU_MIN - 1e-6}, r"tau must be >= 0.501"),
+    ({"tau": float("nan")}, "finite"),
+    ({"tau": float("inf")}, "finite"),
+    ({"diffusivity": 0.0}, "diffusivity must be >= 0.001"),
+    ({"buoyancy": -1e-5}, "buoyancy must be >= 0"),
+    ({"buoyancy": buoyancy_for_speed(U_MAX * 1.01, 64)}, "Mach 0.35.*lower the buoyancy"),
+    ({"smagorinsky": -0.1}, "smagorinsky"),
+    ({"cooling": 0.9}, "cooling"),
+    ({"boundary": "periodic"}, "boundary must be"),
+    ({"nx": 3}, "nx must be >= 4"),
+    ({"ny": 0}, "ny must be >= 4"),
+    ({"nx": 2.5}, "whole number"),
+])
+def test_parameters_outside_the_stable_region_are_refused(kwargs, match):
+    args = {"nx": 32, "ny": 64, **kwargs}
+    with pytest.raises(ParameterError, match=match):
+        LbmSolver(args.pop("nx"), args.pop("ny"), **args)
+
+
+def test_tau_minimum_itself_is_accepted():
+    assert LbmSolver(8, 8, tau=TAU_MIN).tau == TAU_MIN
+
+
+def test_memory_limit_is_checked_before_allocating():
+    with pytest.raises(ParameterError, match=r"MiB.*limit; lower the width or height"):
+        LbmSolver(4096, 4096, tau=0.6)
+
+
+def test_buoyancy_for_speed_is_the_free_fall_bound():
+    b = buoyancy_for_speed(0.1, 200)
+    assert math.sqrt(2 * b * 200) == pytest.approx(0.1)
