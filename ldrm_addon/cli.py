@@ -2,6 +2,8 @@
 
     python -m ldrm_addon bake-ldrm --out DIR --frames 1-48 --size 64 [--seed S] [--frequency F] ...
     python -m ldrm_addon bake-flame --out DIR --frames 1-48 --width 128 --height 256 --model classic|lbm ...
+    python -m ldrm_addon bake-scene FILE.blend [--frames A-B] [--lights NAME ...] [--jobs N] [--save]
+    python -m ldrm_addon report [--quick]
 
 Every field of :class:`~ldrm_addon.params.LdrmParams` (bake-ldrm) and :class:`~ldrm_addon.flame.FlameParams`
 (bake-flame) is an option, documented from the same text as the Blender tooltips. Exit status 0 on success,
@@ -57,15 +59,41 @@ class _Progress:
 
 
 def _cmd_bake_ldrm(args) -> int:
-    from .bake import bake_ldrm
+    from .bake import ldrm_frame_bake
     first, last = validate.parse_frame_range(args.frames)
+    chunk = validate.parse_frame_range(args.chunk) if args.chunk else None
     values = {name: getattr(args, name) for name, *_ in field_info(LdrmParams)}
     params = LdrmParams(**values)
-    progress = None if args.quiet else _Progress()
-    manifest = bake_ldrm(params, args.out, first, last, progress=progress)
+    fb = ldrm_frame_bake(params, args.out, first, last, only=chunk, resume=not args.no_resume)
+    if not args.quiet and len(fb.done_files):
+        print(f"  {len(fb.done_files)} frame(s) already baked and valid (hash-checked): kept", file=sys.stderr)
+    manifest = fb.run(None if args.quiet else _Progress(), jobs=args.jobs)
+    if manifest is None:
+        print(f"baked frames {chunk[0]}-{chunk[1]} of {first}-{last} into {args.out}; the bake is finished by "
+              f"the run that has every frame (run again without --chunk)")
+        return 0
     lay = manifest["layout"]
     print(f"baked {manifest['frames']['count']} LDRM frame(s) {first}-{last} "
           f"({lay['width']}x{lay['height']} atlas, {params.size}-texel faces) into {args.out}")
+    return 0
+
+
+def _cmd_bake_scene(args) -> int:
+    """Run the extension's batch command (operators/batch.py) with the bpy module, in a child process: the engine
+    itself never imports bpy."""
+    import subprocess
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parent.parent / "operators" / "standalone.py"
+    if not script.is_file():
+        raise ParameterError(f"bake-scene needs the ldrm extension's folder around this engine ({script} is "
+                             f"missing); run it from the repository or use 'blender -c ldrm bake'")
+    return subprocess.call([sys.executable, str(script), "bake", *args.rest])
+
+
+def _cmd_report(args) -> int:
+    from . import report
+    report.run(args.out, quick=args.quick)
     return 0
 
 
@@ -102,8 +130,26 @@ def build_parser() -> argparse.ArgumentParser:
                                                                 "is replaced only when the new one succeeds)")
     p.add_argument("--frames", required=True, metavar="A-B", help="frame range, e.g. 1-48 (inclusive)")
     p.add_argument("--quiet", action="store_true", help="no per-frame progress lines")
+    p.add_argument("--jobs", type=int, default=1, metavar="N",
+                   help="worker processes for independent frames (each frame depends only on its number)")
+    p.add_argument("--chunk", metavar="C-D", help="render-farm chunk: bake only frames C-D of the range into the "
+                                                  "staging folder; the run that has every frame finishes the bake")
+    p.add_argument("--no-resume", action="store_true",
+                   help="bake every frame again instead of keeping frames already baked and hash-checked")
     add_param_options(p, LdrmParams)
     p.set_defaults(func=_cmd_bake_ldrm)
+    s = sub.add_parser("bake-scene", help="bake and attach the LDRM lights of a .blend (uses the bpy module)",
+                       description="Same as 'blender -c ldrm bake': bake the LDRM lights of FILE.blend and attach "
+                                   "them, with the bpy module. Options: FILE.blend [--frames A-B] [--lights NAME "
+                                   "...] [--jobs N] [--save] [--chunk C-D] [--scene NAME] [--quiet].")
+    s.add_argument("rest", nargs=argparse.REMAINDER, help="FILE.blend and the batch options")
+    s.set_defaults(func=_cmd_bake_scene)
+    r = sub.add_parser("report", help="speed against error: time per frame and lookup error per cube size and "
+                                      "octave count, as a table, CSV, Markdown and a PNG plot")
+    r.add_argument("--out", default="out/report", metavar="DIR", help="where the CSV, Markdown and PNG go "
+                                                                      "(default out/report)")
+    r.add_argument("--quick", action="store_true", help="fewer sizes and samples (seconds instead of minutes)")
+    r.set_defaults(func=_cmd_report)
     q = sub.add_parser("bake-flame", help="bake a flame sprite sequence (RGBA EXR or PNG per frame + manifest)",
                        description="Bake a flame sprite sequence, the paper's lattice fire (classic) or a "
                                    "lattice-Boltzmann flame (lbm): one RGBA image per frame and a manifest.json "

@@ -1,8 +1,8 @@
 """Operators: thin translators from Blender data to the engine and back."""
 
-from . import attach, bake, jitter
+from . import attach, bake, batch, eevee, jitter, paper_settings
 
-_modules = (jitter, attach, bake)
+_modules = (jitter, attach, bake, eevee, paper_settings, batch)
 
 
 def register():

@@ -58,7 +58,7 @@ def build_parser(prog: str = "blender -c ldrm") -> argparse.ArgumentParser:
 class TextProgress:
     """Frames done and total, rate and ETA, one line per update, at most every ``interval`` seconds."""
 
-    def __init__(self, label: str, stream=sys.stdout, interval: float = 0.5):
+    def __init__(self, label: str, stream=None, interval: float = 0.5):
         self.label, self.stream, self.interval = label, stream, interval
         self.t0 = time.perf_counter()
         self._last = -1e9
@@ -71,8 +71,8 @@ class TextProgress:
         el = now - self.t0
         rate = done / el if el > 0 else 0.0
         eta = (total - done) / rate if rate > 0 else float("nan")
-        print(f"{self.label}: {done}/{total} frames, {rate:.1f} frames/s, ETA {eta:.0f} s", file=self.stream,
-              flush=True)
+        print(f"{self.label}: {done}/{total} frames, {rate:.1f} frames/s, ETA {eta:.0f} s",
+              file=self.stream or sys.stdout, flush=True)
 
 
 def _open(path: str):
