@@ -40,5 +40,37 @@ class DATA_PT_ldrm(bpy.types.Panel):
             layout.label(text=f"Baked frames {s.baked_first}-{s.baked_last}")
 
 
-classes = (DATA_PT_ldrm,)
+class DATA_PT_ldrm_eevee(bpy.types.Panel):
+    """EEVEE shows the LDRM as a spot cluster fitted to the map (operators/eevee.py); paper quality levels."""
+
+    bl_label = "EEVEE and Paper Settings"
+    bl_space_type = "PROPERTIES"
+    bl_region_type = "WINDOW"
+    bl_context = "data"
+    bl_parent_id = "DATA_PT_ldrm"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        from .operators.eevee import cluster_spots, is_stale
+
+        layout = self.layout
+        layout.use_property_split = True
+        light = context.light
+        s = light.ldrm
+        layout.active = s.enabled
+        layout.prop(s, "eevee_spots")
+        row = layout.row(align=True)
+        row.operator("ldrm.eevee_enable", icon="LIGHT_SPOT",
+                     text="Update EEVEE Cluster" if s.eevee_active else "Set Up EEVEE Cluster")
+        sub = row.row(align=True)
+        sub.enabled = s.eevee_active
+        sub.operator("ldrm.eevee_disable", icon="X", text="Remove")
+        if s.eevee_active:
+            layout.label(text=f"{len(cluster_spots(light))} spots in EEVEE; the point light renders in Cycles")
+            if is_stale(light):
+                layout.label(text="Energy, colour or strength changed: update the cluster", icon="ERROR")
+        layout.operator_menu_enum("ldrm.paper_settings", "quality", icon="PRESET")
+
+
+classes = (DATA_PT_ldrm, DATA_PT_ldrm_eevee)
 register, unregister = bpy.utils.register_classes_factory(classes)

@@ -8,8 +8,10 @@ declared here. Data flows one way: these properties -> :func:`ldrm_params` -> en
 from __future__ import annotations
 
 import bpy
-from bpy.props import BoolProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
+from bpy.props import (BoolProperty, FloatProperty, FloatVectorProperty, IntProperty, PointerProperty,
+                       StringProperty)
 
+from ..ldrm_addon.cluster import DEFAULT_COUNT, MAX_COUNT
 from ..ldrm_addon.params import LdrmParams, field_info
 from ..node_groups import light_tree
 
@@ -83,6 +85,23 @@ class LdrmLightSettings(bpy.types.PropertyGroup):
         "baked_last": IntProperty(name="Last Baked Frame", default=-1, options={"HIDDEN"},
                                   description="Last frame of the last successful bake; below the first when "
                                               "nothing is baked (set by LDRM)"),
+        # EEVEE path (operators/eevee.py): a spot cluster fitted to the map.
+        "eevee_spots": IntProperty(
+            name="EEVEE Spots", default=DEFAULT_COUNT, min=8, max=MAX_COUNT, soft_min=32, soft_max=256,
+            description="Spot lights that show this light's map in EEVEE. More spots keep finer flicker detail "
+                        "and cost more EEVEE render time"),
+        "eevee_active": BoolProperty(name="EEVEE Cluster", default=False, options={"HIDDEN"},
+                                     description="This light has an EEVEE spot cluster (set by LDRM)"),
+        "eevee_saved_factors": FloatVectorProperty(
+            name="Saved Influence", size=4, default=(1.0, 1.0, 1.0, 1.0), options={"HIDDEN"},
+            description="The point light's EEVEE diffuse, specular, transmission and volume factors from before "
+                        "its cluster (set by LDRM; restored when the cluster is removed)"),
+        "eevee_collection": PointerProperty(type=bpy.types.Collection, name="EEVEE Cluster Collection",
+                                            options={"HIDDEN"},
+                                            description="The collection of the spots (managed by LDRM)"),
+        "eevee_solved": FloatVectorProperty(
+            name="Fitted For", size=5, default=(0.0, 0.0, 0.0, 0.0, 0.0), options={"HIDDEN"},
+            description="Energy, colour and strength the cluster was fitted for (set by LDRM)"),
     }
 
 

@@ -1,0 +1,504 @@
+"""Render cost of LDRM lights against plain point lights (the paper's Figures 12 and 14), and EEVEE fidelity.
+
+    .venv/bin/python benchmarks/bench_render.py [--rounds 3] [--only cost,samples,aa,shadowmap,fidelity]
+                                                 [--plot out/bench_render.png] [--quick]
+
+Sections (each prints a table; the cost tables are also plotted to one PNG, drawn with numpy and OpenImageIO):
+
+* cost: a closed 6 x 6 x 3 m room with two pillars, 1, 2, 4 or 8 lights on a circle. Cycles (160 x 120, 32
+  samples, 4 bounces): plain point lights against LDRM lights projecting 64, 256 and 1024-texel maps (paper
+  Figure 12), and against lights that also carry an EEVEE cluster (which Cycles must ignore). EEVEE (160 x 120, 16
+  samples): plain point lights against LDRM clusters of 64, 128 and 256 spots (in EEVEE the map size does not
+  reach the renderer; the spot count is its angular detail). Ratios are medians of interleaved rounds.
+* samples: one light of radius 0.1 m, shadow samples 1 to 257 as ``ldrm.paper_settings`` maps them (Figure 14,
+  right), LDRM against plain in both engines.
+* aa: anti-aliasing on against off at 33 samples (Figure 14, left).
+* shadowmap: EEVEE's hard shadow edge width and time against the shadow-map size mapping (256, 512, 1024).
+* fidelity: correlation of the EEVEE room render (cluster of 128 spots) with the Cycles render of the same
+  LDRM, both divided by a plain point light's render, against the noise frequency; with the fit's correlation
+  over the whole sphere for 64, 128 and 256 spots.
+
+Run on a quiet machine: other processes on the same cores move single timings by 10-20 %, which the interleaved
+medians only partly absorb.
+"""
+
+import argparse
+import math
+import os
+import statistics
+import sys
+import tempfile
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+sys.path.insert(0, os.path.join(ROOT, "scripts"))
+sys.path.insert(0, ROOT)
+from blender_env import bpy, install_extension  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+LUMA = np.array([0.2126, 0.7152, 0.0722])
+RES = (160, 120)
+
+
+# ----- scene ---------------------------------------------------------------------------------------------------
+
+def _material(name, rgb):
+    mat = bpy.data.materials.new(name)
+    bsdf = mat.node_tree.nodes.get("Principled BSDF")
+    bsdf.inputs["Base Color"].default_value = (*rgb, 1.0)
+    bsdf.inputs["Roughness"].default_value = 0.8
+    return mat
+
+
+def _box(name, lo, hi, mat, inward=False, coll=None):
+    (x0, y0, z0), (x1, y1, z1) = lo, hi
+    v = [(x, y, z) for x in (x0, x1) for y in (y0, y1) for z in (z0, z1)]
+    f = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    if inward:
+        f = [tuple(reversed(q)) for q in f]
+    me = bpy.data.meshes.new(name)
+    me.from_pydata(v, [], f)
+    me.materials.append(mat)
+    ob = bpy.data.objects.new(name, me)
+    (coll or bpy.context.scene.collection).objects.link(ob)
+    return ob
+
+
+def base_scene(engine, samples):
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    scene.render.resolution_x, scene.render.resolution_y = RES
+    scene.render.resolution_percentage = 100
+    scene.render.threads_mode = "AUTO"
+    scene.frame_start = scene.frame_end = 1
+    scene.render.engine = engine
+    scene.cycles.device = "CPU"
+    scene.cycles.samples = samples
+    scene.cycles.use_adaptive_sampling = False
+    scene.cycles.use_denoising = False
+    scene.cycles.max_bounces = scene.cycles.diffuse_bounces = 4
+    scene.eevee.taa_render_samples = samples
+    world = bpy.data.worlds.new("World")
+    scene.world = world
+    world.color = (0, 0, 0)
+    bg = world.node_tree.nodes.get("Background") if world.node_tree else None
+    if bg is not None:
+        bg.inputs["Strength"].default_value = 0.0
+    scene.view_settings.view_transform = "Standard"
+    _box("Room", (-3, -3, 0), (3, 3, 3), _material("Plaster", (0.7, 0.7, 0.7)), inward=True)
+    stone = _material("Stone", (0.5, 0.45, 0.4))
+    _box("Pillar A", (-1.9, 0.6, 0), (-1.5, 1.0, 2.2), stone)
+    _box("Pillar B", (1.2, -1.4, 0), (1.6, -1.0, 2.2), stone)
+    cam = bpy.data.cameras.new("Camera")
+    cam.lens = 14
+    co = bpy.data.objects.new("Camera", cam)
+    co.location, co.rotation_euler = (2.7, -2.7, 1.6), (math.radians(85), 0, math.radians(45))
+    scene.collection.objects.link(co)
+    scene.camera = co
+    return scene
+
+
+def _positions(n):
+    return [(1.2 * math.cos(2 * math.pi * k / n + 0.3), 1.2 * math.sin(2 * math.pi * k / n + 0.3), 1.6)
+            for k in range(n)]
+
+
+def add_variant(scene, name, n, radius=0.0, map_file=None, spots=0, bake_dir=None):
+    """A collection of ``n`` lights: plain, projecting ``map_file`` or an LDRM with an EEVEE cluster."""
+    coll = bpy.data.collections.new(name)
+    scene.collection.children.link(coll)
+    objs = []
+    for k, loc in enumerate(_positions(n)):
+        la = bpy.data.lights.new(f"{name} {k}", "POINT")
+        la.energy, la.shadow_soft_size, la.color = 60.0, radius, (1.0, 0.85, 0.7)
+        ob = bpy.data.objects.new(f"{name} {k}", la)
+        ob.location = loc
+        coll.objects.link(ob)
+        objs.append(ob)
+        if map_file:
+            bpy.context.view_layer.objects.active = ob
+            assert bpy.ops.ldrm.attach(filepath=map_file, mode="SINGLE") == {"FINISHED"}
+        if spots:
+            la.ldrm.enabled = True
+            la.ldrm.seed = k
+            la.ldrm.directory = os.path.join(bake_dir, f"{name}_{k}")
+            la.ldrm.eevee_spots = spots
+            bpy.context.view_layer.objects.active = ob
+            assert bpy.ops.ldrm.bake() == {"FINISHED"}
+            assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
+    return {"name": name, "collections": [coll] + ([o.data.ldrm.eevee_collection for o in objs] if spots else [])}
+
+
+def show_only(scene, variants, name):
+    for v in variants:
+        for c in v["collections"]:
+            c.hide_render = v["name"] != name
+
+
+def render_time() -> float:
+    t = time.perf_counter()
+    bpy.ops.render.render(write_still=False)
+    return time.perf_counter() - t
+
+
+def timed_rounds(scene, variants, names, rounds, setup=None) -> dict:
+    """Median render time per variant name, rounds interleaved (one warm-up render each first)."""
+    times = {n: [] for n in names}
+    for r in range(rounds + 1):
+        for n in names:
+            show_only(scene, variants, n)
+            if setup:
+                setup(n)
+            t = render_time()
+            if r:  # round 0 compiles shaders and fills caches
+                times[n].append(t)
+    return {n: statistics.median(ts) for n, ts in times.items()}
+
+
+def bake_map(size, folder):
+    """One LDRM frame of face ``size`` (default parameters) as an EXR; returns its path."""
+    from ldrm_addon.bake import bake_ldrm
+    from ldrm_addon.params import LdrmParams
+
+    out = os.path.join(folder, f"map{size}")
+    bake_ldrm(LdrmParams(size=size), out, 1, 1)
+    return os.path.join(out, "ldrm_0001.exr")
+
+
+# ----- sections ------------------------------------------------------------------------------------------------
+
+def section_cost(args, tmp):
+    maps = {s: bake_map(s, tmp) for s in (64, 256, 1024)}
+    counts = (1, 2, 4, 8) if not args.quick else (1, 4)
+    cyc, eev = {}, {}
+    for n in counts:
+        scene = base_scene("CYCLES", 32)
+        vs = [add_variant(scene, "plain", n)]
+        vs += [add_variant(scene, f"map {s}", n, map_file=maps[s]) for s in maps]
+        spot_counts = (64, 128, 256) if not args.quick else (128,)
+        vs += [add_variant(scene, f"spots {c}", n, spots=c, bake_dir=tmp) for c in spot_counts]
+        names = ["plain"] + [f"map {s}" for s in maps] + [f"spots {c}" for c in spot_counts]
+        t = timed_rounds(scene, vs, names, args.rounds)
+        cyc[n] = {k: t[k] / t["plain"] for k in names} | {"plain_s": t["plain"]}
+        scene.render.engine = "BLENDER_EEVEE"
+        scene.eevee.taa_render_samples = 16
+        enames = ["plain"] + [f"spots {c}" for c in spot_counts]
+        t = timed_rounds(scene, vs, enames, max(2, args.rounds - 1))
+        eev[n] = {k: t[k] / t["plain"] for k in enames} | {"plain_s": t["plain"]}
+        print(f"  {n} light(s): Cycles plain {cyc[n]['plain_s']:.2f} s, EEVEE plain {eev[n]['plain_s']:.2f} s",
+              flush=True)
+    print("\nCycles render time / plain point lights (160 x 120, 32 samples, 4 bounces); 'spots N' = LDRM light "
+          "with a map of 64 and an EEVEE cluster of N spots")
+    _table(cyc, counts)
+    print("\nEEVEE render time / plain point lights (160 x 120, 16 samples)")
+    _table(eev, counts)
+    return cyc, eev
+
+
+def _table(d, counts):
+    cols = [k for k in d[counts[0]] if k != "plain_s"]
+    print(f"{'lights':>6} {'plain s':>8} " + " ".join(f"{c:>10}" for c in cols))
+    for n in counts:
+        print(f"{n:>6} {d[n]['plain_s']:>8.2f} " + " ".join(f"{d[n][c]:>10.3f}" for c in cols))
+
+
+def section_samples(args, tmp):
+    from importlib import import_module
+
+    ps = import_module("bl_ext.user_default.ldrm.operators.paper_settings")
+    map64 = bake_map(64, tmp)
+    scene = base_scene("CYCLES", 32)
+    vs = [add_variant(scene, "plain", 1, radius=0.1), add_variant(scene, "map 64", 1, radius=0.1, map_file=map64),
+          add_variant(scene, "spots 128", 1, radius=0.1, spots=128, bake_dir=tmp)]
+    levels = (1, 9, 33, 129, 257) if not args.quick else (1, 33)
+    rows = {}
+    for n in levels:
+        scene.render.engine = "CYCLES"
+        scene.cycles.samples = n
+        tc = timed_rounds(scene, vs, ["plain", "map 64"], max(1, args.rounds - 1))
+        scene.render.engine = "BLENDER_EEVEE"
+        taa, rays, steps = ps.eevee_shadow_sampling(n)
+        scene.eevee.taa_render_samples, scene.eevee.shadow_ray_count, scene.eevee.shadow_step_count = taa, rays, steps
+        te = timed_rounds(scene, vs, ["plain", "spots 128"], 1 if n > 33 else max(1, args.rounds - 1))
+        rows[n] = (tc["plain"], tc["map 64"] / tc["plain"], te["plain"], te["spots 128"] / te["plain"],
+                   f"{taa}x{rays}/{steps}")
+        print(f"  {n} samples done", flush=True)
+    print("\nShadow samples (one light, radius 0.1 m): seconds for a plain light and LDRM / plain")
+    print(f"{'samples':>7} {'Cycles s':>9} {'Cycles x':>9} {'EEVEE s':>8} {'EEVEE x':>8}  EEVEE taa x rays/steps")
+    for n, r in rows.items():
+        print(f"{n:>7} {r[0]:>9.2f} {r[1]:>9.3f} {r[2]:>8.2f} {r[3]:>8.3f}  {r[4]}")
+    return rows
+
+
+def section_aa(args, tmp):
+    scene = base_scene("CYCLES", 33)
+    vs = [add_variant(scene, "plain", 1, radius=0.1)]
+    out = {}
+    for engine in ("CYCLES", "BLENDER_EEVEE"):
+        scene.render.engine = engine
+        scene.eevee.taa_render_samples = 9
+        scene.eevee.shadow_ray_count = 4
+
+        t = {}
+        for label, w in (("on", 1.5), ("off", 0.01)):
+            scene.cycles.filter_width = scene.render.filter_size = w
+            show_only(scene, vs, "plain")
+            render_time()
+            t[label] = statistics.median(render_time() for _ in range(max(2, args.rounds)))
+        out[engine] = t
+    print("\nAnti-aliasing (pixel filter 1.5 px on, 0.01 px off; 33 shadow samples): seconds")
+    for e, t in out.items():
+        print(f"  {e:>14}: on {t['on']:.2f}  off {t['off']:.2f}  on/off {t['on'] / t['off']:.3f}")
+    return out
+
+
+def section_shadowmap(args, tmp):
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    scene.render.engine = "BLENDER_EEVEE"
+    scene.eevee.taa_render_samples = 4
+    scene.render.resolution_x, scene.render.resolution_y = 256, 16
+    scene.view_settings.view_transform = "Standard"
+    white = _material("W", (1, 1, 1))
+    floor = bpy.data.meshes.new("F")
+    floor.from_pydata([(-4, -4, 0), (4, -4, 0), (4, 4, 0), (-4, 4, 0)], [], [(0, 1, 2, 3)])
+    floor.materials.append(white)
+    scene.collection.objects.link(bpy.data.objects.new("F", floor))
+    occ = bpy.data.meshes.new("O")
+    occ.from_pydata([(-4, -4, 1), (0, -4, 1), (0, 4, 1), (-4, 4, 1)], [], [(0, 1, 2, 3)])
+    occ.materials.append(white)
+    occ_ob = bpy.data.objects.new("O", occ)
+    scene.collection.objects.link(occ_ob)
+    la = bpy.data.lights.new("L", "POINT")
+    la.energy, la.shadow_soft_size = 1000.0, 0.0
+    lo = bpy.data.objects.new("L", la)
+    lo.location = (0, 0, 2)
+    scene.collection.objects.link(lo)
+    cam = bpy.data.cameras.new("C")
+    cam.type, cam.ortho_scale, cam.clip_start = "ORTHO", 0.2, 0.01
+    co = bpy.data.objects.new("C", cam)
+    co.location = (0, 0, 0.5)
+    scene.collection.objects.link(co)
+    scene.camera = co
+    from ldrm_addon.imageio import read_image
+
+    def shot(path):
+        scene.render.image_settings.file_format = "OPEN_EXR"
+        scene.render.filepath = path
+        t = time.perf_counter()
+        bpy.ops.render.render(write_still=True)
+        return read_image(path)[..., :3] @ LUMA, time.perf_counter() - t
+
+    occ_ob.hide_render = True
+    lit, _ = shot(os.path.join(tmp, "lit.exr"))
+    occ_ob.hide_render = False
+    xs = (np.arange(256) + 0.5) / 256 * 0.2 - 0.1
+    rows = {}
+    la.use_absolute_resolution = True
+    for S in (256, 512, 1024):
+        la.shadow_maximum_resolution = 2.0 / S
+        img, t = shot(os.path.join(tmp, f"s{S}.exr"))
+        prof = (img / lit).mean(axis=0)
+        rows[S] = (_width(prof, xs), t)
+    print("\nShadow map size S -> use_absolute_resolution, shadow_maximum_resolution = 2/S (EEVEE); hard edge "
+          "2 m from the light, 1 m behind the occluder")
+    print(f"{'S':>5} {'texel @1m mm':>13} {'edge 10-90 mm':>14} {'render s':>9}")
+    for S, (w, t) in rows.items():
+        print(f"{S:>5} {2000.0 / S:>13.2f} {1000 * w:>14.2f} {t:>9.2f}")
+    return rows
+
+
+def _width(prof, xs):
+    def cross(level):
+        k = int(np.argmax(prof >= level))
+        return xs[k - 1] + (level - prof[k - 1]) / (prof[k] - prof[k - 1]) * (xs[k] - xs[k - 1])
+
+    return float(cross(0.9) - cross(0.1))
+
+
+def section_fidelity(args, tmp):
+    from ldrm_addon.cluster import SpotCluster, fit_correlation
+    from ldrm_addon.params import LdrmParams
+
+    freqs = (0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0) if not args.quick else (0.75, 1.5, 3.0)
+    sphere = {n: {f: fit_correlation(LdrmParams(size=32, frequency=f), SpotCluster(n))[0] for f in freqs}
+              for n in (64, 128, 256)}
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    scene.render.resolution_x, scene.render.resolution_y = 64, 64
+    scene.render.engine = "CYCLES"
+    scene.cycles.samples, scene.cycles.max_bounces = 4, 0
+    scene.cycles.use_denoising = False
+    scene.eevee.taa_render_samples = 1
+    scene.view_settings.view_transform = "Standard"
+    world = bpy.data.worlds.new("W")
+    scene.world = world
+    world.color = (0, 0, 0)
+    bg = world.node_tree.nodes.get("Background") if world.node_tree else None
+    if bg is not None:
+        bg.inputs["Strength"].default_value = 0.0
+    scene.frame_start = scene.frame_end = 1
+    _box("Room", (-3, -3, 0), (3, 3, 3), _material("White", (0.8, 0.8, 0.8)), inward=True)
+    la = bpy.data.lights.new("Torch", "POINT")
+    la.energy = 300.0
+    ob = bpy.data.objects.new("Torch", la)
+    ob.location = (0, 0, 1.5)
+    scene.collection.objects.link(ob)
+    cam = bpy.data.cameras.new("C")
+    cam.lens = 10
+    co = bpy.data.objects.new("C", cam)
+    co.location, co.rotation_euler = (0, -2.9, 1.5), (math.radians(90), 0, 0)
+    scene.collection.objects.link(co)
+    scene.camera = co
+    bpy.context.view_layer.objects.active = ob
+    from ldrm_addon.imageio import read_image
+
+    def shot(name, engine):
+        scene.render.engine = engine
+        scene.render.image_settings.file_format = "OPEN_EXR"
+        scene.render.filepath = os.path.join(tmp, name + ".exr")
+        bpy.ops.render.render(write_still=True)
+        return read_image(scene.render.filepath)[..., :3] @ LUMA
+
+    c_plain, e_plain = shot("c_plain", "CYCLES"), shot("e_plain", "BLENDER_EEVEE")
+    # EEVEE leaves a few pixels black along the room's edges (0.2 % at 64 x 64, shadow-map acne): not a pattern
+    lit = (c_plain > 0.05 * c_plain.max()) & (e_plain > 0.05 * e_plain.max())
+    rows = {}
+    for f in freqs:
+        la.ldrm.frequency = f
+        la.ldrm.directory = os.path.join(tmp, f"fid{f}")
+        assert bpy.ops.ldrm.bake() == {"FINISHED"}
+        assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
+        c = shot(f"c{f}", "CYCLES")[lit] / c_plain[lit]
+        e = shot(f"e{f}", "BLENDER_EEVEE")[lit] / e_plain[lit]
+        rows[f] = (float(np.corrcoef(c, e)[0, 1]), float(e.mean() / c.mean()), float(c.std()))
+        bpy.ops.ldrm.eevee_disable()
+    print("\nFidelity: EEVEE cluster (128 spots) vs Cycles LDRM, room walls normalised by a plain light "
+          "(64 x 64); fit correlation over the sphere for 64 / 128 / 256 spots")
+    print(f"{'frequency':>9} {'room corr':>10} {'mean E/C':>9} {'pattern sd':>11} {'sphere 64':>10} "
+          f"{'sphere 128':>11} {'sphere 256':>11}")
+    for f, (r, m, sd) in rows.items():
+        print(f"{f:>9.2f} {r:>10.3f} {m:>9.3f} {sd:>11.3f} {sphere[64][f]:>10.3f} {sphere[128][f]:>11.3f} "
+              f"{sphere[256][f]:>11.3f}")
+    return rows, sphere
+
+
+# ----- plot (numpy + OpenImageIO, so nothing beyond what Blender ships is needed) -------------------------------
+
+COLOURS = [(0.12, 0.47, 0.71), (1.0, 0.5, 0.05), (0.17, 0.63, 0.17), (0.84, 0.15, 0.16), (0.58, 0.4, 0.74),
+           (0.55, 0.34, 0.29), (0.5, 0.5, 0.5)]
+
+
+class Panel:
+    def __init__(self, img, x0, y0, w, h, xs, ylim, title, xlabel, ylabel, logx=False):
+        self.img, self.x0, self.y0, self.w, self.h = img, x0, y0, w, h
+        self.logx = logx
+        self.xlim = (math.log2(min(xs)), math.log2(max(xs))) if logx else (min(xs), max(xs))
+        self.ylim = ylim
+        self.texts = [(x0 + 4, y0 - 22, title, 16)]
+        self.texts.append((x0 + w // 2 - 40, y0 + h + 38, xlabel, 13))
+        self.texts.append((x0 - 52, y0 - 6, ylabel, 13))
+        img[y0:y0 + h, x0] = img[y0 + h, x0:x0 + w] = 0.0
+        for xv in xs:
+            px, _ = self.map(xv, ylim[0])
+            img[y0 + h:y0 + h + 5, int(px)] = 0.0
+            self.texts.append((int(px) - 8, y0 + h + 20, f"{xv:g}", 12))
+        for yv in np.linspace(ylim[0], ylim[1], 5):
+            _, py = self.map(xs[0], yv)
+            img[int(py), x0 - 5:x0] = 0.0
+            img[int(py), x0 + 1:x0 + w:4] = 0.8
+            self.texts.append((x0 - 44, int(py) + 5, f"{yv:.2f}", 12))
+
+    def map(self, x, y):
+        xv = math.log2(x) if self.logx else x
+        px = self.x0 + (xv - self.xlim[0]) / (self.xlim[1] - self.xlim[0] or 1) * (self.w - 10) + 5
+        py = self.y0 + self.h - (y - self.ylim[0]) / (self.ylim[1] - self.ylim[0]) * self.h
+        return px, min(max(py, self.y0), self.y0 + self.h)
+
+    def hline(self, y, colour):
+        _, py = self.map(1, y)
+        self.img[int(py), self.x0 + 1:self.x0 + self.w:2] = colour
+
+    def line(self, xs, ys, colour, label, k):
+        pts = [self.map(x, y) for x, y in zip(xs, ys)]
+        for (ax, ay), (bx, by) in zip(pts, pts[1:]):
+            n = int(max(abs(bx - ax), abs(by - ay))) * 2 + 1
+            for t in np.linspace(0, 1, n):
+                x, y = int(ax + t * (bx - ax)), int(ay + t * (by - ay))
+                self.img[y - 1:y + 1, x - 1:x + 1] = colour
+        for x, y in pts:
+            self.img[int(y) - 3:int(y) + 4, int(x) - 3:int(x) + 4] = colour
+        ly = self.y0 + 10 + 18 * k
+        self.img[ly - 2:ly + 2, self.x0 + self.w + 10:self.x0 + self.w + 30] = colour
+        self.texts.append((self.x0 + self.w + 36, ly + 5, label, 12))
+
+
+def write_plot(path, cost, samples):
+    import OpenImageIO as oiio
+
+    H, W = 440, 1500
+    img = np.ones((H, W, 3), dtype=np.float32)
+    panels = []
+    if cost:
+        cyc, eev = cost
+        counts = sorted(cyc)
+        for i, (d, title) in enumerate(((cyc, "Cycles: LDRM / plain point light (Fig. 12)"),
+                                        (eev, "EEVEE: LDRM cluster / plain point light"))):
+            keys = [k for k in d[counts[0]] if k not in ("plain", "plain_s")]
+            hi = max(1.6, max(d[n][k] for n in counts for k in keys) * 1.05)
+            p = Panel(img, 80 + i * 500, 50, 300, 320, counts, (0.8, hi), title, "number of lights",
+                      "time ratio")
+            p.hline(1.10 if i == 0 else 1.5, (0.85, 0.2, 0.2))
+            for k, key in enumerate(keys):
+                p.line(counts, [d[n][key] for n in counts], COLOURS[k], key, k)
+            panels.append(p)
+    if samples:
+        ns = sorted(samples)
+        ratios = [samples[n][1] for n in ns] + [samples[n][3] for n in ns]
+        p = Panel(img, 1080, 50, 260, 320, ns, (0.8, max(1.6, max(ratios) * 1.05)),
+                  "LDRM / plain vs shadow samples (Fig. 14)", "shadow samples", "time ratio", logx=True)
+        p.line(ns, [samples[n][1] for n in ns], COLOURS[0], "Cycles", 0)
+        p.line(ns, [samples[n][3] for n in ns], COLOURS[1], "EEVEE", 1)
+        panels.append(p)
+    buf = oiio.ImageBuf(oiio.ImageSpec(W, H, 3, "float"))
+    buf.set_pixels(oiio.ROI(), img)
+    for p in panels:
+        for x, y, text, size in p.texts:
+            oiio.ImageBufAlgo.render_text(buf, int(x), int(y), text, size, "", (0.0, 0.0, 0.0))
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    if not buf.write(path):
+        print(f"could not write {path}: {buf.geterror()}", file=sys.stderr)
+    else:
+        print(f"\nplot: {path}")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--rounds", type=int, default=3, help="timed rounds per variant (after one warm-up)")
+    ap.add_argument("--only", default="cost,samples,aa,shadowmap,fidelity")
+    ap.add_argument("--plot", default=os.path.join(ROOT, "out", "bench_render.png"))
+    ap.add_argument("--quick", action="store_true", help="fewer light counts, sample counts and frequencies")
+    args = ap.parse_args(argv)
+    install_extension()
+    only = set(args.only.split(","))
+    cost = samples = None
+    with tempfile.TemporaryDirectory(prefix="ldrm-bench-") as tmp:
+        print(f"Blender {bpy.app.version_string}, {os.cpu_count()} CPU cores")
+        if "fidelity" in only:
+            section_fidelity(args, tmp)
+        if "shadowmap" in only:
+            section_shadowmap(args, tmp)
+        if "aa" in only:
+            section_aa(args, tmp)
+        if "samples" in only:
+            samples = section_samples(args, tmp)
+        if "cost" in only:
+            cost = section_cost(args, tmp)
+    if cost or samples:
+        write_plot(args.plot, cost, samples)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,405 @@
+"""The EEVEE path: an LDRM light shown in EEVEE as a cluster of spot lights fitted to its cube map, frame by frame.
+
+EEVEE ignores light node trees (FACTS.md), so the point light's projected map is invisible there. This module
+builds, per LDRM light, spots at the light's centre (parented to each object that uses the light, so they follow
+its rotation and its dancing-shadow motion) whose energies and colours are keyframed per frame from
+:class:`ldrm_addon.cluster.ClusterFit` fits of the very map files the Cycles light tree plays. Spots cast real
+EEVEE shadows and touch no material and no other light.
+
+Both engines stay right at once, without a switch and without drivers or handlers (measured, see
+``docs/paper_parameters.md``):
+
+* the point light's EEVEE-only *Influence* factors (diffuse, specular, transmission, volume) are set to 0: EEVEE
+  then adds nothing for it, while Cycles ignores those factors and still renders the projected map exactly
+  (pixel-identical render);
+* each spot has a light node tree whose Emission strength is 0: Cycles honours light node trees, so the spots add
+  nothing there (and cost 1.03x, within noise); EEVEE ignores node trees and renders the spots.
+
+Removing the cluster deletes every spot, its data, its action and the collection, and puts the four factors back
+to the values saved when the cluster was made: the light's RNA properties are then exactly what they were.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+
+import bpy
+import numpy as np
+from bpy.props import BoolProperty
+from bpy_extras import anim_utils
+
+from ..ldrm_addon.cluster import ClusterFit, SpotCluster, energy_and_colour
+from ..ldrm_addon.cubemap import CubeLayout
+from ..ldrm_addon.errors import BakeIOError, LdrmError, ParameterError
+from ..ldrm_addon.imageio import read_image
+from .common import active_point_light, is_point_light, ldrm_light_objects
+
+FACTORS = ("diffuse_factor", "specular_factor", "transmission_factor", "volume_factor")
+# Light settings a spot copies from its point light, so shadows and colour handling match.
+COPIED = ("shadow_soft_size", "use_shadow", "use_soft_falloff", "use_shadow_jitter", "shadow_jitter_overblur",
+          "shadow_filter_radius", "shadow_maximum_resolution", "use_absolute_resolution",
+          "shadow_buffer_clip_start", "exposure", "normalize", "use_temperature", "temperature")
+SPOT_TAG = "ldrm_eevee_spot"  # custom property on managed spot objects and data: the spot index
+ACTION_PREFIX = "LDRM EEVEE"
+_NUMBERED = re.compile(r"^(.*\D)?(\d+)(\D*)$")
+
+
+# ----- which map file each frame shows (the Cycles light tree's image user) ---------------------------------
+
+def _projection_parts(light):
+    s = light.ldrm
+    tree = s.projection
+    if tree is None or s.image is None or "LDRM Map" not in tree.nodes:
+        raise ParameterError(f"'{light.name}' has no LDRM map yet; press Bake LDRM (or Attach Cube Map) first, "
+                             f"then set up EEVEE")
+    if "ldrm_face_size" not in tree:
+        raise ParameterError(f"the projection group of '{light.name}' has no layout; re-bake the map")
+    return tree, tree.nodes["LDRM Map"], s.image
+
+
+def sequence_file(path: str, number: int) -> str:
+    """The file of frame ``number`` of the image sequence whose first file is ``path`` (Blender's rule: the last
+    run of digits in the file name, zero-padded to its width)."""
+    folder, name = os.path.split(path)
+    m = _NUMBERED.match(name)
+    if m is None:
+        raise ParameterError(f"{name} has no frame number in its name, so it cannot be a sequence")
+    head, digits, tail = m.group(1) or "", m.group(2), m.group(3)
+    return os.path.join(folder, f"{head}{number:0{len(digits)}d}{tail}")
+
+
+def frame_files(light, scene) -> tuple[CubeLayout, list[tuple[int, str]]]:
+    """The atlas layout and ``(scene frame, file)`` for every frame to key, as the light tree plays them.
+
+    A sequence is keyed over its own frame range (and held before and after it, as the light tree holds its last
+    frame); a cyclic one over the scene's range; a single image gives one entry.
+    """
+    tree, tex, img = _projection_parts(light)
+    layout = CubeLayout(int(tree["ldrm_face_size"]), int(tree["ldrm_border"]))
+    path = os.path.normpath(bpy.path.abspath(img.filepath, library=img.library))
+    if img.source != "SEQUENCE":
+        return layout, [(scene.frame_current, path)]
+    iu = tex.image_user
+    start, length, offset = iu.frame_start, max(1, iu.frame_duration), iu.frame_offset
+    m = _NUMBERED.match(os.path.basename(path))
+    if m is None:
+        raise ParameterError(f"{os.path.basename(path)} has no frame number; re-bake or re-attach the map")
+    if iu.use_cyclic:
+        frames = range(scene.frame_start, scene.frame_end + 1)
+        numbers = [((f - start) % length) + 1 + offset for f in frames]
+    else:
+        frames = range(start, start + length)
+        numbers = [f - start + 1 + offset for f in frames]
+    return layout, [(f, sequence_file(path, n)) for f, n in zip(frames, numbers)]
+
+
+# ----- the fit -----------------------------------------------------------------------------------------------
+
+def _animated(idblock, path: str, index: int, frame: int, default: float) -> float:
+    """``idblock.<path>[index]`` at ``frame``: its F-curve if it is animated, else ``default``."""
+    ad = idblock.animation_data
+    if ad is None or ad.action is None or ad.action_slot is None:
+        return default
+    cb = anim_utils.action_get_channelbag_for_slot(ad.action, ad.action_slot)
+    fc = cb.fcurves.find(path, index=index) if cb is not None else None
+    return float(fc.evaluate(frame)) if fc is not None else default
+
+
+def solve_frames(light, scene, count: int, progress=None) -> tuple[list[int], SpotCluster, np.ndarray]:
+    """Fit the light's map at every keyed frame: (frames, cluster, RGB powers (frames, count, 3)) in units of
+    the point light's power (before its energy, colour and strength)."""
+    layout, plan = frame_files(light, scene)
+    cluster = SpotCluster(count)
+    fit = ClusterFit(cluster, layout)
+    cache: dict[str, np.ndarray] = {}
+    out = np.zeros((len(plan), count, 3))
+    for i, (_, path) in enumerate(plan):
+        if path not in cache:
+            if not os.path.isfile(path):
+                raise BakeIOError(f"the map file {path} is missing; re-bake the light")
+            cache[path] = fit.solve(read_image(path))
+        out[i] = cache[path]
+        if progress is not None:
+            progress(i + 1, len(plan))
+    return [f for f, _ in plan], cluster, out
+
+
+# ----- Blender data -------------------------------------------------------------------------------------------
+
+def _users(light) -> list:
+    return sorted((o for o in bpy.data.objects if o.data is light), key=lambda o: o.name)
+
+
+def _channelbag(idblock, action, name: str):
+    ad = idblock.animation_data or idblock.animation_data_create()
+    ad.action = action
+    slot = action.slots.get(f"LA{name}") or action.slots.new(id_type="LIGHT", name=name)
+    ad.action_slot = slot
+    return anim_utils.action_ensure_channelbag_for_slot(action, slot)
+
+
+def _key(cb, path: str, index: int, frames: np.ndarray, values: np.ndarray) -> None:
+    fc = cb.fcurves.new(path, index=index, group_name="LDRM EEVEE")
+    n = len(frames)
+    fc.keyframe_points.add(n)
+    fc.keyframe_points.foreach_set("co", np.column_stack([frames, values]).astype(np.float32).ravel())
+    # Constant: frame f shows exactly frame f's fit, as the light tree shows exactly frame f's map file.
+    fc.keyframe_points.foreach_set("interpolation", np.zeros(n, dtype=np.int32))
+    fc.update()
+
+
+def _zero_node_tree(spot) -> None:
+    """Cycles honours light node trees and EEVEE ignores them: strength 0 hides the spot from Cycles only."""
+    spot.use_nodes = True
+    tree = spot.node_tree
+    emit = next((n for n in tree.nodes if n.bl_idname == "ShaderNodeEmission"), None)
+    out = next((n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputLight"), None)
+    if emit is None:
+        emit = tree.nodes.new("ShaderNodeEmission")
+    if out is None:
+        out = tree.nodes.new("ShaderNodeOutputLight")
+    tree.links.new(emit.outputs["Emission"], out.inputs["Surface"])
+    emit.inputs["Strength"].default_value = 0.0
+
+
+def _influence_radius(light, scene) -> float:
+    """The distance at which EEVEE cuts the point light off (eevee_light.cc ``attenuation_radius_get``); each
+    spot is weaker and would be cut off sooner, so spots get this as their custom distance."""
+    if light.use_custom_distance:
+        return light.cutoff_distance
+    power = max(light.color) * abs(light.energy / 100.0) * max(light.ldrm.eevee_saved_factors[:2])
+    return float(np.sqrt(power / max(scene.eevee.light_threshold, 1e-16)))
+
+
+def cluster_spots(light) -> list:
+    """The managed spot objects of ``light`` (any object using it), in index order."""
+    coll = light.ldrm.eevee_collection
+    if coll is None:
+        return []
+    return sorted((o for o in coll.objects if SPOT_TAG in o), key=lambda o: (o.parent.name if o.parent else "",
+                                                                             int(o[SPOT_TAG])))
+
+
+def sync_spot_settings(light, datas=None) -> int:
+    """Copy the point light's shadow and colour-handling settings to its spots (no re-fit needed)."""
+    datas = {o.data for o in cluster_spots(light)} if datas is None else datas
+    for d in datas:
+        for name in COPIED:
+            setattr(d, name, getattr(light, name))
+        for name, v in zip(FACTORS, light.ldrm.eevee_saved_factors):
+            setattr(d, name, v)
+    return len(datas)
+
+
+def _remove_spots(light) -> None:
+    coll = light.ldrm.eevee_collection
+    if coll is None:
+        return
+    datas, actions = set(), set()
+    for o in list(coll.objects):
+        if SPOT_TAG in o:
+            datas.add(o.data)
+            bpy.data.objects.remove(o)
+    for d in datas:
+        if d.animation_data is not None and d.animation_data.action is not None:
+            actions.add(d.animation_data.action)
+        if d.users == 0:
+            bpy.data.lights.remove(d)
+    for a in actions:
+        if a.users == 0:
+            bpy.data.actions.remove(a)
+
+
+def enable(obj, scene, count: int | None = None, progress=None) -> dict:
+    """Make (or re-make) the EEVEE cluster of ``obj``'s LDRM light; returns a summary for the report.
+
+    Every object using the same light gets its own spots (sharing the keyed spot data). Call again after a
+    re-bake, or after changing the light's energy, colour or strength.
+    """
+    light = obj.data
+    s = light.ldrm
+    count = int(count if count is not None else s.eevee_spots)
+    frames, cluster, weights = solve_frames(light, scene, count, progress)  # raises before anything changes
+
+    if not s.eevee_active:
+        s.eevee_saved_factors = [getattr(light, f) for f in FACTORS]
+        for f in FACTORS:
+            setattr(light, f, 0.0)
+        s.eevee_active = True
+    _remove_spots(light)
+    coll = s.eevee_collection
+    if coll is None:
+        coll = bpy.data.collections.new(f"LDRM EEVEE {light.name}")
+        s.eevee_collection = coll
+    if coll.name not in scene.collection.children:
+        scene.collection.children.link(coll)
+
+    # Spot k's power at frame f: point energy(f) x strength x fitted RGB; stored as energy x colour (<= 1).
+    fr = np.asarray(frames, dtype=np.float64)
+    energy = np.array([_animated(light, "energy", 0, f, light.energy) for f in frames])
+    colour = np.array([[_animated(light, "color", c, f, light.color[c]) for c in range(3)] for f in frames])
+    rgb = weights * colour[:, None, :] * (energy * s.strength)[:, None, None]
+    action = bpy.data.actions.new(f"{ACTION_PREFIX} {light.name}")
+    cutoff = _influence_radius(light, scene)
+    import mathutils
+
+    datas = []
+    for k in range(count):
+        e, c = energy_and_colour(rgb[:, k, :])
+        d = bpy.data.lights.new(f"LDRM Spot {light.name} {k:03d}", "SPOT")
+        d[SPOT_TAG] = k
+        d.spot_size, d.spot_blend, d.show_cone = cluster.spot_size, cluster.blend, False
+        d.energy, d.color = float(e[0]), tuple(c[0])
+        d.use_custom_distance, d.cutoff_distance = True, cutoff
+        _zero_node_tree(d)
+        if len(frames) > 1:
+            cb = _channelbag(d, action, d.name)
+            _key(cb, "energy", 0, fr, e)
+            for ch in range(3):
+                _key(cb, "color", ch, fr, c[:, ch])
+        datas.append(d)
+    sync_spot_settings(light, datas)
+    down = mathutils.Vector((0.0, 0.0, -1.0))  # a spot shines along its local -Z
+    for parent in _users(light):
+        for k, d in enumerate(datas):
+            o = bpy.data.objects.new(f"LDRM Spot {parent.name} {k:03d}", d)
+            o[SPOT_TAG] = k
+            coll.objects.link(o)
+            o.parent = parent
+            o.rotation_mode = "QUATERNION"
+            o.rotation_quaternion = down.rotation_difference(mathutils.Vector(cluster.directions[k]))
+            o.hide_select = True
+    if not action.slots:
+        bpy.data.actions.remove(action)
+    s.eevee_solved = (light.energy, *light.color, s.strength)
+    return {"spots": count, "objects": len(_users(light)), "frames": len(frames)}
+
+
+def disable(light) -> bool:
+    """Remove ``light``'s cluster and restore the point light exactly; False if it had none."""
+    s = light.ldrm
+    if not s.eevee_active and s.eevee_collection is None:
+        return False
+    _remove_spots(light)
+    coll = s.eevee_collection
+    if coll is not None and not any(True for _ in coll.all_objects) and not coll.children:
+        bpy.data.collections.remove(coll)
+    if s.eevee_active:
+        for f, v in zip(FACTORS, s.eevee_saved_factors):
+            setattr(light, f, v)
+    for name in ("eevee_active", "eevee_saved_factors", "eevee_collection", "eevee_solved"):
+        s.property_unset(name)
+    return True
+
+
+def is_stale(light) -> bool:
+    """True when the light's energy, colour or strength changed since its cluster was fitted."""
+    s = light.ldrm
+    if not s.eevee_active:
+        return False
+    now = (light.energy, *light.color, s.strength)
+    return any(abs(a - b) > 1e-6 * max(1.0, abs(a)) for a, b in zip(now, s.eevee_solved))
+
+
+def on_ldrm_toggled(light) -> None:
+    """Hook for the LDRM checkbox: unticked, the light is a plain point light in EEVEE too (spots hidden, factors
+    back); ticked again, the cluster is shown and the point light silenced in EEVEE again."""
+    s = light.ldrm
+    coll = s.eevee_collection
+    if not s.eevee_active or coll is None:
+        return
+    coll.hide_render = coll.hide_viewport = not s.enabled
+    for f, v in zip(FACTORS, s.eevee_saved_factors):
+        setattr(light, f, v if not s.enabled else 0.0)
+
+
+def refresh_after_bake(obj, scene) -> bool:
+    """Hook for the bake and attach operators: re-fit the cluster if this light has one. True if it did."""
+    if obj.data.ldrm.eevee_active:
+        enable(obj, scene)
+        return True
+    return False
+
+
+# ----- operators ----------------------------------------------------------------------------------------------
+
+class LDRM_OT_eevee_enable(bpy.types.Operator):
+    """Show the LDRM in EEVEE: spot lights at the light, fitted to its map frame by frame (real shadows; the
+    point light stays for Cycles). Re-run after a re-bake or after changing energy, colour or strength"""
+
+    bl_idname = "ldrm.eevee_enable"
+    bl_label = "Set Up EEVEE Cluster"
+    bl_options = {"REGISTER", "UNDO"}
+
+    all_lights: BoolProperty(name="All LDRM Lights", default=False,
+                             description="Set up every LDRM light of the scene instead of only the active one")
+
+    @classmethod
+    def poll(cls, context):
+        if context.scene is None:
+            return False
+        if not is_point_light(context.active_object) and not ldrm_light_objects(context.scene):
+            cls.poll_message_set("Select a point light, or enable LDRM on one")
+            return False
+        return True
+
+    def execute(self, context):
+        scene = context.scene
+        wm = context.window_manager
+        try:
+            objs = ldrm_light_objects(scene) if self.all_lights else [active_point_light(context)]
+            if not objs:
+                raise ParameterError("no point light in this scene has LDRM enabled")
+            done, infos = set(), []
+            wm.progress_begin(0, 1000)
+            for i, obj in enumerate(objs):
+                if obj.data in done:
+                    continue
+                done.add(obj.data)
+                infos.append((obj.data.name, enable(obj, scene, progress=lambda a, b, i=i: wm.progress_update(
+                    int(1000 * (i + a / b) / len(objs))))))
+        except LdrmError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        finally:
+            wm.progress_end()
+        self.report({"INFO"}, "; ".join(f"{n}: {i['spots']} spots x {i['objects']} object(s), {i['frames']} "
+                                        f"frame(s)" for n, i in infos))
+        return {"FINISHED"}
+
+
+class LDRM_OT_eevee_disable(bpy.types.Operator):
+    """Remove the EEVEE spot cluster and restore the point light exactly as it was"""
+
+    bl_idname = "ldrm.eevee_disable"
+    bl_label = "Remove EEVEE Cluster"
+    bl_options = {"REGISTER", "UNDO"}
+
+    all_lights: BoolProperty(name="All LDRM Lights", default=False,
+                             description="Remove the clusters of every light in the file")
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        if not is_point_light(obj):
+            cls.poll_message_set("Select a point light")
+            return False
+        return True
+
+    def execute(self, context):
+        if self.all_lights:
+            lights = [la for la in bpy.data.lights if la.type == "POINT" and la.ldrm.eevee_active]
+        else:
+            try:
+                lights = [active_point_light(context).data]
+            except LdrmError as exc:
+                self.report({"ERROR"}, str(exc))
+                return {"CANCELLED"}
+        n = sum(disable(la) for la in lights)
+        self.report({"INFO"}, f"removed {n} EEVEE cluster(s)" if n else "no EEVEE cluster to remove")
+        return {"FINISHED"}
+
+
+classes = (LDRM_OT_eevee_enable, LDRM_OT_eevee_disable)
+register, unregister = bpy.utils.register_classes_factory(classes)

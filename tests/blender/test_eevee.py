@@ -1,0 +1,282 @@
+"""The EEVEE path: an LDRM light shown in EEVEE as a spot cluster fitted to its map (operators/eevee.py).
+
+Render tests are few and tiny (EEVEE costs seconds a render here, plus a one-off shader compile): one room for
+the fidelity against Cycles, one split room for shadows and an untouched second light. Everything else is
+asserted on Blender data, or with Cycles renders.
+"""
+
+import math
+
+import bpy
+import numpy as np
+import pytest
+
+import blender_helpers as bh
+
+# Keyframes are float32: relative rounding 6e-8 of energies of order 1-100.
+KEY_TOL = 1e-5
+# Issue: the EEVEE wall pattern (normalised) correlates >= 0.8 with the Cycles render at the default frequency.
+MIN_WALL_CORRELATION = 0.8
+# The fit keeps the map's mean to 0.1 % (engine test); EEVEE's and Cycles' plain point lights agree to 0.2 % on
+# this room (measured 0.6211 / 0.6221); what is left is pattern detail the cluster cannot resolve.
+MEAN_RATIO_TOL = 0.03
+# A white light must stay white: chromaticity of its pixels, max |channel / mean - 1| (EEVEE's render of a
+# white light is neutral to float rounding; 1e-3 leaves room for the 16-bit-free float EXR round trip).
+WHITE_TOL = 1e-3
+# Behind the wall the LDRM light must leave nothing: its share there, relative to its mean on its own side
+# (shadow-map leaks at the wall foot are a few pixels; measured < 1e-3).
+LEAK_MAX = 0.01
+FACTORS = ("diffuse_factor", "specular_factor", "transmission_factor", "volume_factor")
+
+
+def eevee_settings(scene, res=(48, 48), samples=1):
+    scene.render.engine = "BLENDER_EEVEE"
+    scene.eevee.taa_render_samples = samples
+    scene.render.resolution_x, scene.render.resolution_y = res
+
+
+def rna_state(struct, depth=0, seen=None):
+    """Every RNA property of ``struct`` as plain values (ID pointers by name; nested structs recursed), so two
+    states can be compared exactly."""
+    out = {}
+    for p in struct.bl_rna.properties:
+        k = p.identifier
+        if k in ("rna_type", "session_uid", "is_evaluated", "original", "users", "tag", "preview"):
+            continue
+        try:
+            v = getattr(struct, k)
+        except AttributeError:
+            continue
+        if p.type == "POINTER":
+            if v is None:
+                out[k] = None
+            elif isinstance(v, bpy.types.ID):
+                out[k] = ("ID", v.name)
+            elif depth < 3:
+                out[k] = rna_state(v, depth + 1)
+        elif p.type == "COLLECTION":
+            out[k] = [rna_state(i, depth + 1) if depth < 2 else None for i in v]
+        elif getattr(p, "is_array", False) or (p.type in ("FLOAT", "INT", "BOOLEAN") and p.array_length > 0):
+            out[k] = tuple(v) if not hasattr(v, "__len__") or not len(v) or not hasattr(v[0], "__len__") \
+                else tuple(tuple(r) for r in v)
+        else:
+            out[k] = v
+    return out
+
+
+def _baked_light(tmp_path, frames=(1, 3), size=16, location=(0.0, 0.0, 1.5), name="Torch", **ldrm):
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = frames
+    obj = bh.add_point_light(name=name, energy=300.0, location=location)
+    obj.data.ldrm.size = size
+    for k, v in ldrm.items():
+        setattr(obj.data.ldrm, k, v)
+    obj.data.ldrm.directory = str(tmp_path / f"bake_{name}")
+    bh.select_only(obj)
+    assert bpy.ops.ldrm.bake() == {"FINISHED"}
+    return scene, obj
+
+
+def _counts():
+    return {k: len(getattr(bpy.data, k)) for k in ("objects", "lights", "actions", "collections", "node_groups",
+                                                    "materials", "images")}
+
+
+# ----- Blender data --------------------------------------------------------------------------------------------
+
+def test_cluster_is_made_and_removed_exactly(ldrm, tmp_path):
+    scene, obj = _baked_light(tmp_path)
+    other = bh.add_point_light(name="White", energy=50.0, location=(1.0, 0.0, 1.0))
+    obj.data.diffuse_factor = 0.7  # a user's own EEVEE influence must come back, and carry over to the spots
+    obj.data.ldrm.eevee_spots = 24
+    before = {"light": rna_state(obj.data), "object": rna_state(obj), "other": rna_state(other.data),
+              "counts": _counts(), "children": len(scene.collection.children)}
+    bh.select_only(obj)
+    assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
+
+    spots = [o for o in obj.children if o.type == "LIGHT"]
+    assert len(spots) == 24 and all(o.data.type == "SPOT" for o in spots)
+    assert all(getattr(obj.data, f) == 0.0 for f in FACTORS)
+    assert all(o.data.diffuse_factor == pytest.approx(0.7) for o in spots)
+    assert obj.data.ldrm.eevee_collection.name in scene.collection.children
+    assert all(o.name in obj.data.ldrm.eevee_collection.objects for o in spots)
+    # hidden from Cycles by a zero-strength light tree, which EEVEE ignores
+    for o in spots:
+        emit = next(n for n in o.data.node_tree.nodes if n.bl_idname == "ShaderNodeEmission")
+        assert o.data.use_nodes and emit.inputs["Strength"].default_value == 0.0
+    assert rna_state(other.data) == before["other"]  # other lights are untouched
+
+    assert bpy.ops.ldrm.eevee_disable() == {"FINISHED"}
+    assert rna_state(obj.data) == before["light"]
+    assert rna_state(obj) == before["object"]
+    assert _counts() == before["counts"]
+    assert len(scene.collection.children) == before["children"]
+
+
+def test_spot_keys_follow_the_baked_frames_and_the_lamp(ldrm, tmp_path):
+    from ldrm_addon.cluster import ClusterFit, SpotCluster, energy_and_colour
+    from ldrm_addon.cubemap import CubeLayout
+    from ldrm_addon.imageio import read_image
+
+    scene, obj = _baked_light(tmp_path, frames=(1, 4), speed=6.0)
+    light = obj.data
+    light.color = (1.0, 0.8, 0.6)
+    light.ldrm.strength = 2.0
+    light.ldrm.eevee_spots = 16
+    ldrm.operators.eevee.enable(obj, scene)
+    spots = sorted((o for o in obj.children), key=lambda o: o["ldrm_eevee_spot"])
+    fit = ClusterFit(SpotCluster(16), CubeLayout(16, 1))
+    folder = tmp_path / "bake_Torch"
+    seen = []
+    for f in range(1, 5):
+        w = fit.solve(read_image(folder / f"ldrm_{f:04d}.exr"))
+        e, c = energy_and_colour(w * np.array(light.color) * light.energy * 2.0)
+        scene.frame_set(f)
+        got_e = np.array([o.data.energy for o in spots])
+        got_c = np.array([o.data.color[:] for o in spots])
+        np.testing.assert_allclose(got_e, e, rtol=KEY_TOL)
+        np.testing.assert_allclose(got_c, c, atol=KEY_TOL)
+        seen.append(got_e)
+    assert np.abs(seen[0] - seen[3]).max() > 0.05 * seen[0].max()  # it flickers
+    assert not ldrm.operators.eevee.is_stale(light)
+    light.energy = 100.0
+    assert ldrm.operators.eevee.is_stale(light)
+
+
+def test_spots_turn_and_dance_with_the_light(ldrm, tmp_path):
+    import mathutils
+
+    scene, obj = _baked_light(tmp_path, frames=(1, 2), jitter_amplitude=0.1)
+    obj.data.ldrm.eevee_spots = 8
+    obj.rotation_euler = (0.3, -0.5, 1.1)
+    ldrm.operators.eevee.enable(obj, scene)
+    from ldrm_addon.cluster import SpotCluster
+
+    cluster = SpotCluster(8)
+    for f in (1, 2):
+        scene.frame_set(f)
+        bpy.context.view_layer.update()
+        R = obj.matrix_world.to_3x3().normalized()
+        for o in obj.children:
+            assert (o.matrix_world.translation - obj.matrix_world.translation).length < 1e-6
+            axis = -(o.matrix_world.to_3x3().normalized().col[2])
+            want = R @ mathutils.Vector(cluster.directions[o["ldrm_eevee_spot"]])
+            assert axis.angle(want) < 1e-5
+    assert obj.delta_location.length > 0  # the light did move (dancing shadows)
+
+
+def test_every_user_of_the_light_gets_spots_and_toggling_ldrm_hides_them(ldrm, tmp_path):
+    scene, obj = _baked_light(tmp_path, frames=(1, 1))
+    twin = obj.copy()
+    scene.collection.objects.link(twin)
+    obj.data.ldrm.eevee_spots = 8
+    assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
+    assert len(obj.children) == 8 and len(twin.children) == 8
+    coll = obj.data.ldrm.eevee_collection
+    obj.data.ldrm.enabled = False
+    ldrm.operators.eevee.on_ldrm_toggled(obj.data)  # the lead's hook in the checkbox update
+    assert coll.hide_render and obj.data.diffuse_factor == 1.0
+    obj.data.ldrm.enabled = True
+    ldrm.operators.eevee.on_ldrm_toggled(obj.data)
+    assert not coll.hide_render and obj.data.diffuse_factor == 0.0
+
+
+def test_set_up_without_a_map_is_refused_and_changes_nothing(ldrm, tmp_path):
+    obj = bh.add_point_light()
+    before = rna_state(obj.data)
+    with pytest.raises(RuntimeError, match="Bake LDRM"):
+        bpy.ops.ldrm.eevee_enable()
+    assert rna_state(obj.data) == before and not obj.children
+
+
+# ----- renders -----------------------------------------------------------------------------------------------
+
+def _room(tmp_path):
+    scene = bpy.context.scene
+    bh.cycles(scene, res=(48, 48), samples=4, bounces=0)
+    bh.add_box_room()
+    scene.frame_start = scene.frame_end = 1
+    obj = bh.add_point_light(energy=300.0, location=(0.0, 0.0, 1.5))
+    obj.data.ldrm.directory = str(tmp_path / "bake")
+    bh.add_camera((0.0, -2.9, 1.5), (math.radians(90), 0.0, 0.0), lens=10.0)
+    bh.select_only(obj)
+    return scene, obj
+
+
+def test_cycles_renders_the_same_with_the_cluster(ldrm, tmp_path):
+    scene, obj = _room(tmp_path)
+    assert bpy.ops.ldrm.bake() == {"FINISHED"}
+    without = bh.render(tmp_path / "without.exr")
+    obj.data.ldrm.eevee_spots = 32
+    assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
+    with_ = bh.render(tmp_path / "with.exr")
+    np.testing.assert_array_equal(with_, without)
+
+
+def test_eevee_wall_pattern_matches_cycles(ldrm, tmp_path):
+    scene, obj = _room(tmp_path)
+    assert bpy.ops.ldrm.bake() == {"FINISHED"}  # default parameters: frequency 1.5, 64-texel map
+    cyc_ldrm = bh.render(tmp_path / "c_ldrm.exr")
+    obj.data.use_nodes = False
+    cyc_plain = bh.render(tmp_path / "c_plain.exr")
+    obj.data.use_nodes = True
+    assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}  # the default 128 spots
+    eevee_settings(scene, res=(48, 48), samples=1)
+    eev_ldrm = bh.render(tmp_path / "e_ldrm.exr")
+    ldrm.operators.eevee.disable(obj.data)
+    eev_plain = bh.render(tmp_path / "e_plain.exr")
+
+    # EEVEE leaves a few pixels black along the room's edges (shadow-map acne, 0.2 % of pixels): no pattern there
+    lit = ((bh.luminance(cyc_plain) > 0.05 * bh.luminance(cyc_plain).max())
+           & (bh.luminance(eev_plain) > 0.05 * bh.luminance(eev_plain).max()))
+    pattern_c = bh.luminance(cyc_ldrm)[lit] / bh.luminance(cyc_plain)[lit]
+    pattern_e = bh.luminance(eev_ldrm)[lit] / bh.luminance(eev_plain)[lit]
+    corr = float(np.corrcoef(pattern_c, pattern_e)[0, 1])
+    ratio = float(bh.luminance(eev_ldrm).mean() / bh.luminance(cyc_ldrm).mean())
+    print(f"wall pattern correlation EEVEE/Cycles {corr:.3f}; mean EEVEE/Cycles {ratio:.4f}; pattern spread "
+          f"{pattern_c.std():.3f}")
+    assert pattern_c.std() > 0.1  # there is a pattern to match
+    assert corr >= MIN_WALL_CORRELATION
+    assert ratio == pytest.approx(1.0, abs=MEAN_RATIO_TOL)
+
+
+def test_real_shadows_and_a_second_white_light_stays_white(ldrm, tmp_path):
+    # Two halves of a floor split by a tall wall: the LDRM light on the left, a white light on the right. Each
+    # light's half is shadowed from the other light by the wall, so the right half shows the white light alone.
+    scene = bpy.context.scene
+    bh.cycles(scene, res=(48, 24), samples=1)
+    scene.frame_start = scene.frame_end = 1
+    white_mat = bh.diffuse_material("W", (1.0, 1.0, 1.0))
+    bh.add_mesh("Floor", [(-3, -1.5, 0), (3, -1.5, 0), (3, 1.5, 0), (-3, 1.5, 0)], [(0, 1, 2, 3)], white_mat)
+    bh.add_mesh("Wall", [(0, -1.5, 0), (0, 1.5, 0), (0, 1.5, 3), (0, -1.5, 3)], [(0, 1, 2, 3)], white_mat)
+    white = bh.add_point_light("White", energy=200.0, location=(1.5, 0.0, 1.0))
+    obj = bh.add_point_light("Torch", energy=200.0, location=(-1.5, 0.0, 1.0))
+    obj.data.ldrm.directory = str(tmp_path / "bake")
+    cam = bpy.data.cameras.new("Top")
+    cam.type, cam.ortho_scale = "ORTHO", 6.0
+    co = bpy.data.objects.new("Top", cam)
+    co.location = (0.0, 0.0, 5.0)
+    scene.collection.objects.link(co)
+    scene.camera = co
+    bh.select_only(obj)
+    assert bpy.ops.ldrm.bake() == {"FINISHED"}
+    obj.data.ldrm.eevee_spots = 64
+    assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
+    before_white = rna_state(white.data)
+    eevee_settings(scene, res=(48, 24), samples=1)
+    img = bh.render(tmp_path / "split.exr")
+    assert rna_state(white.data) == before_white
+
+    x = (np.arange(48) + 0.5) / 48 * 6.0 - 3.0
+    left, right = img[:, x < -0.3], img[:, x > 0.3]
+    chroma = right / right.mean(axis=-1, keepdims=True)
+    print(f"white side max chroma error {np.abs(chroma - 1).max():.2e}; LDRM side mean colour "
+          f"{left.reshape(-1, 3).mean(0)}")
+    assert np.abs(chroma - 1).max() < WHITE_TOL                    # the white light is neither tinted...
+    lum_r = bh.luminance(right)
+    white.hide_render = True
+    alone = bh.render(tmp_path / "ldrm_alone.exr")                 # ...nor joined by LDRM light through the wall
+    leak = bh.luminance(alone[:, x > 0.3]).mean() / bh.luminance(alone[:, x < -0.3]).mean()
+    print(f"LDRM light behind the wall: {leak:.2e} of its own side; white side mean {lum_r.mean():.3f}")
+    assert leak < LEAK_MAX
+    assert left[..., 0].mean() > 1.2 * left[..., 2].mean()        # and the LDRM side is fire-coloured
