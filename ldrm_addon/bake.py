@@ -45,7 +45,7 @@ def frame_file(pattern: str, frame: int) -> str:
 def job_key(manifest: dict, pattern: str, bits: str) -> str:
     """What decides a bake's frame files: everything in its manifest except the frame list. Two bakes with the
     same key produce the same bytes for the same frame, so frames can be reused between them."""
-    core = {k: v for k, v in manifest.items() if k not in ("files", "frames", "job_key")}
+    core = {k: v for k, v in manifest.items() if k not in ("files", "frames", "job_key", "auto_size")}
     core.update({"file_pattern": pattern, "bits": bits, "engine_version": __version__})
     return hashlib.sha256(json.dumps(core, sort_keys=True, allow_nan=False).encode()).hexdigest()
 
@@ -361,11 +361,14 @@ def ldrm_manifest(params: LdrmParams, layout_dict: dict) -> dict:
 
 def ldrm_frame_bake(params: LdrmParams, out_dir: str | os.PathLike, first: int, last: int,
                     pattern: str = LDRM_PATTERN, only: tuple[int, int] | None = None,
-                    resume: bool = True) -> FrameBake:
+                    resume: bool = True, auto_size: dict | None = None) -> FrameBake:
+    """``auto_size``: how the size was chosen (:func:`ldrm_addon.autosize.choose_size`), for the manifest."""
     gen = LdrmGenerator(params)
-    return FrameBake(out_dir, first, last, pattern, lambda frame: _ldrm_frame(gen, frame),
-                     ldrm_manifest(params, gen.layout.to_manifest()), only=only, resume=resume,
-                     worker=("ldrm", params.to_dict()))
+    manifest = ldrm_manifest(params, gen.layout.to_manifest())
+    if auto_size is not None:
+        manifest["auto_size"] = auto_size
+    return FrameBake(out_dir, first, last, pattern, lambda frame: _ldrm_frame(gen, frame), manifest, only=only,
+                     resume=resume, worker=("ldrm", params.to_dict()))
 
 
 def bake_ldrm(params: LdrmParams, out_dir: str | os.PathLike, first: int, last: int,

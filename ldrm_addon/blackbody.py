@@ -205,7 +205,7 @@ def blackbody_xyz(temperature: ArrayLike) -> NDArray[np.float64]:
             x = C2 / (lam * tt)
             ratio = pow5 * np.exp(-(C2 / tt) * inv_diff) * (np.expm1(-x[:, -1:]) / np.expm1(-x))
             xyz[start:start + _CHUNK] = ratio @ cmf
-    xyz /= xyz[:, 1:2]
+        xyz /= xyz[:, 1:2]  # a tiny Z at a few kelvin may underflow to 0: that is its value
     return xyz.reshape(t.shape + (3,))
 
 

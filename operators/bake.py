@@ -17,7 +17,7 @@ from ..ldrm_addon.errors import CancelledError, LdrmError
 from ..node_groups import light_tree
 from .common import active_point_light, bake_folder, is_point_light, ldrm_light_objects, scene_frames
 from .jitter import apply_jitter
-from .properties import ldrm_params
+from .scene_needs import resolve_params
 
 
 class _Job:
@@ -26,10 +26,10 @@ class _Job:
     def __init__(self, obj, scene):
         self.obj = obj
         self.light = obj.data
-        self.params = ldrm_params(self.light, scene)
+        self.params, reasons = resolve_params(obj, scene)
         self.first, self.last = scene_frames(scene)
         self.folder = bake_folder(self.light)
-        self.bake = ldrm_frame_bake(self.params, self.folder, self.first, self.last)
+        self.bake = ldrm_frame_bake(self.params, self.folder, self.first, self.last, auto_size=reasons)
 
     def finish(self, scene, objects) -> None:
         self.bake.commit()

@@ -27,7 +27,7 @@ from ..ldrm_addon.errors import LdrmError, ParameterError
 from ..node_groups import light_tree
 from .common import bake_folder, is_point_light, ldrm_light_objects
 from .jitter import apply_jitter
-from .properties import ldrm_params
+from .scene_needs import resolve_params
 
 COMMAND = "ldrm"
 
@@ -116,9 +116,11 @@ def bake_file(args) -> int:
     finished = []
     for obj in objs:
         light = obj.data
-        params = ldrm_params(light, scene)
+        params, reasons = resolve_params(obj, scene)
         folder = bake_folder(light)
-        fb = ldrm_frame_bake(params, folder, first, last, only=chunk)
+        if reasons is not None and not args.quiet:
+            print(f"{obj.name} LDRM: auto size {reasons['summary']}", flush=True)
+        fb = ldrm_frame_bake(params, folder, first, last, only=chunk, auto_size=reasons)
         label = f"{obj.name} LDRM"
         if fb.reused and not args.quiet:
             print(f"{label}: {fb.reused} frame(s) reused from the previous bake", flush=True)

@@ -20,6 +20,10 @@ _FROM_SCENE = ("fps",)
 _LABELS = {"t_min": "Cool Temperature", "t_max": "Hot Temperature", "size": "Map Size"}
 
 
+def _size_update(self, context):
+    self.auto_size = False  # a size the artist typed is the size they want
+
+
 def _engine_properties() -> dict:
     props = {}
     for name, typ, default, md in field_info(LdrmParams):
@@ -37,6 +41,9 @@ def _engine_properties() -> dict:
             if val is not None:
                 kw[key] = typ(val)
         if typ is int:
+            if name == "size":
+                kw["update"] = _size_update
+                kw["description"] += ". Setting it turns Auto Size off"
             props[name] = IntProperty(**kw)
         else:
             props[name] = FloatProperty(**kw, step=10, precision=3)
@@ -68,6 +75,16 @@ class LdrmLightSettings(bpy.types.PropertyGroup):
             name="Strength", default=1.0, min=0.0, soft_max=10.0, update=_strength_update,
             description="Multiplies the map's radiance in the light's node tree (1 keeps the lamp's power)"),
         **_engine_properties(),
+        "auto_size": BoolProperty(
+            name="Auto Size", default=True,
+            description="Pick the smallest map size whose lookup error stays under the tolerance, capped where "
+                        "the camera could not see finer detail on the lit surfaces (decided at bake time)"),
+        "tolerance": FloatProperty(
+            name="Tolerance", default=1e-3, min=1e-5, max=0.1, soft_min=1e-4, soft_max=1e-2, precision=5,
+            step=0.01, description="Largest allowed difference between the baked map and the exact flicker "
+                                   "pattern, as a fraction of its brightness range (Auto Size)"),
+        "auto_size_info": StringProperty(name="Auto Size Result", default="", options={"HIDDEN"},
+                                         description="What Auto Size chose at the last bake, and why"),
         "jitter_amplitude": FloatProperty(
             name="Shadow Jitter", default=0.0, min=0.0, soft_max=0.2, unit="LENGTH", subtype="DISTANCE",
             description="How far the light wanders from its rest position, so shadows dance (paper 5.2). "

@@ -1,0 +1,68 @@
+"""Auto size (issue 6: model only what a scene needs) and the speed-vs-error report."""
+
+import dataclasses
+import math
+
+import pytest
+
+from ldrm_addon import report
+from ldrm_addon.autosize import SIZE_STEP, choose_size, measure_error
+from ldrm_addon.params import LdrmParams
+
+TOL = 1e-3
+
+
+@pytest.fixture(scope="module")
+def chosen():
+    return choose_size(LdrmParams(), TOL)
+
+
+def test_auto_size_meets_the_tolerance_and_is_near_the_smallest(chosen):
+    size, reasons = chosen
+    assert measure_error(LdrmParams(), size)["max"] <= TOL
+    smaller = size - 2 * SIZE_STEP
+    assert measure_error(LdrmParams(), smaller)["max"] > TOL, "a clearly smaller map would also have done"
+    assert reasons["limited_by"] == "tolerance" and str(size) in reasons["summary"]
+
+
+def test_finer_noise_needs_a_bigger_map(chosen):
+    size, _ = chosen
+    finer, _ = choose_size(dataclasses.replace(LdrmParams(), frequency=3.0), TOL)
+    assert finer > size * 1.5
+
+
+def test_scene_that_cannot_show_detail_caps_the_size(chosen):
+    size, _ = chosen
+    capped, reasons = choose_size(LdrmParams(), TOL, pixel_angle=0.05)
+    assert capped == SIZE_STEP * math.ceil((math.pi / 2) / 0.05 / SIZE_STEP) < size
+    assert reasons["limited_by"] == "scene" and "camera pixel" in reasons["summary"]
+
+
+def test_uniform_map_needs_the_smallest_size():
+    size, _ = choose_size(dataclasses.replace(LdrmParams(), contrast=0.0), TOL)
+    assert size == 8
+
+
+def test_bad_tolerance_is_refused():
+    from ldrm_addon.errors import ParameterError
+
+    for bad in (0.0, float("nan"), 2.0):
+        with pytest.raises(ParameterError, match="tolerance"):
+            choose_size(LdrmParams(), bad)
+
+
+def test_quick_report_writes_table_csv_markdown_and_plot(tmp_path, capsys):
+    res = report.run(tmp_path, quick=True, include_flame=False)
+    rows = res["ldrm"]
+    assert {(r["octaves"], r["size"]) for r in rows} == {(o, s) for o in report.QUICK_OCTAVES
+                                                         for s in report.QUICK_SIZES}
+    for oc in report.QUICK_OCTAVES:
+        errs = [r["max_error"] for r in sorted(rows, key=lambda r: r["size"]) if r["octaves"] == oc]
+        assert all(b < a / 2.5 for a, b in zip(errs, errs[1:])), "bilinear error should fall ~4x per doubling"
+    assert (tmp_path / "ldrm_speed_error.csv").read_text().count("\n") == len(rows) + 1
+    assert "| octaves |" in (tmp_path / "ldrm_speed_error.md").read_text()
+    from ldrm_addon.imageio import read_image
+
+    img = read_image(tmp_path / "ldrm_speed_error.png")
+    assert img.shape[0] > 300 and img.std() > 0.05
+    assert "max error" in capsys.readouterr().out
