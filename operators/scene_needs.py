@@ -51,8 +51,8 @@ def pixel_angle(scene, light_obj, grid=GRID) -> float | None:
             r_light = to_light.length
             if r_light < 1e-6:
                 continue
-            back, _, _, _, _, _ = scene.ray_cast(depsgraph, loc + normal * 1e-4, to_light.normalized(),
-                                                 distance=max(0.0, r_light - 1e-3))
+            dl = to_light.normalized()
+            back, _, _, _, _, _ = scene.ray_cast(depsgraph, loc + dl * 1e-4, dl, distance=max(0.0, r_light - 2e-3))
             if back:
                 continue  # in shadow: the map does not reach it
             pix = (width_world / res_x) * ((loc - origin).length / dist_plane)  # pixel size at the hit, face-on
