@@ -21,8 +21,9 @@ from numpy.typing import NDArray
 
 from .blackbody import BlackbodyTable, LUMINANCE_REC709
 from .cubemap import CubeLayout
+from .errors import ParameterError
 from .params import LdrmParams
-from .perlin import ImprovedNoise, TimeSlicedFbm4
+from .perlin import CORNER_CACHE_BYTES, ImprovedNoise, TimeSlicedFbm4
 
 __all__ = ["LdrmGenerator", "HALF_MAX"]
 
@@ -31,6 +32,31 @@ HALF_MAX = 65504.0  # largest finite float16: frames are written as half-float E
 # independent of the directional pattern.
 _LEVEL_POINT = (37.1, -11.3, 5.7)
 _LEVEL_OCTAVES = 2
+
+
+def memory_limit() -> int:
+    """Bytes a bake may use: ``LDRM_MAX_MEMORY_GB`` from the environment, else 4 GiB."""
+    import os
+
+    try:
+        gb = float(os.environ.get("LDRM_MAX_MEMORY_GB", "4"))
+    except ValueError:
+        raise ParameterError("LDRM_MAX_MEMORY_GB must be a number of gigabytes, e.g. 8") from None
+    if not (gb > 0.0 and np.isfinite(gb)):
+        raise ParameterError("LDRM_MAX_MEMORY_GB must be a positive number of gigabytes, e.g. 8")
+    return int(gb * 2 ** 30)
+
+
+def estimate_bytes(params: LdrmParams) -> int:
+    """Peak memory of a generator for ``params``, estimated before anything is allocated: per atlas texel the
+    directions and weights (float64), per octave the lattice split and cached noise layers (float32/int64), and
+    the frame's temporaries."""
+    lay = CubeLayout(params.size, params.border)
+    texels = lay.width * lay.height
+    per_octave = 3 * (8 + 4) + 4 * 2 * 4 + 64  # split cells + fractions, 4 cached layers, slice temporaries
+    if texels * params.octaves * 48 <= CORNER_CACHE_BYTES:
+        per_octave += 48  # the corner cache, kept only while it is this small (perlin.TimeSlicedFbm4)
+    return texels * (3 * 8 * 3 + 8 + params.octaves * per_octave + 64)
 
 
 class LdrmGenerator:
@@ -46,6 +72,11 @@ class LdrmGenerator:
 
     def __init__(self, params: LdrmParams):
         self.params = p = params
+        need, limit = estimate_bytes(p), memory_limit()
+        if need > limit:
+            raise ParameterError(f"a {p.size}-texel map with {p.octaves} octave(s) needs about {need / 2 ** 30:.1f} "
+                                 f"GB of memory, over the limit of {limit / 2 ** 30:.1f} GB; lower the size (or "
+                                 f"use Auto Size), or raise LDRM_MAX_MEMORY_GB")
         self.layout = CubeLayout(p.size, p.border)
         dirs = self.layout.texel_directions()
         self.noise = ImprovedNoise(p.seed)

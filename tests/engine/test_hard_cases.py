@@ -108,3 +108,17 @@ def test_octaves_0_gives_a_uniform_map():
 def test_nan_and_infinite_parameters_are_refused(field, value):
     with pytest.raises(ParameterError, match=field):
         LdrmParams(**{field: value})
+
+
+def test_memory_is_estimated_before_allocating(monkeypatch):
+    from ldrm_addon.ldrm import estimate_bytes
+
+    assert estimate_bytes(LdrmParams(size=1024)) < 4 * 2 ** 30  # the paper's largest map fits the default limit
+    with pytest.raises(ParameterError, match="GB of memory"):
+        LdrmGenerator(LdrmParams(size=4096))
+    monkeypatch.setenv("LDRM_MAX_MEMORY_GB", "0.001")
+    with pytest.raises(ParameterError, match="LDRM_MAX_MEMORY_GB"):
+        LdrmGenerator(LdrmParams(size=64))
+    monkeypatch.setenv("LDRM_MAX_MEMORY_GB", "lots")
+    with pytest.raises(ParameterError, match="number of gigabytes"):
+        LdrmGenerator(LdrmParams(size=8))
