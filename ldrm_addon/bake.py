@@ -74,6 +74,10 @@ class FrameBake:
         if self.out_dir.exists() and not self.out_dir.is_dir():
             raise BakeIOError(f"{self.out_dir} is a file, not a folder; choose a folder for the bake")
         self._check_foreign(self.out_dir)
+        try:
+            atomic_target(self.out_dir)  # the folder that will hold the bake folder
+        except BakeIOError as exc:
+            raise BakeIOError(f"cannot bake into {self.out_dir}: {exc}") from exc
         self.staging = self.out_dir.parent / f".{self.out_dir.name}.partial"
         self.pattern, self.compute, self.bits, self.worker = pattern, compute, bits, worker
         self.write_options = dict(write_options or {})  # extra write_image keywords (e.g. straight alpha)
@@ -105,7 +109,11 @@ class FrameBake:
                     same = False
             if not same:  # another job's (or a corrupt) leftover: start clean so no stale frame is swapped in
                 shutil.rmtree(self.staging)
-        atomic_target(job)
+        try:
+            atomic_target(job)
+        except BakeIOError as exc:
+            raise BakeIOError(f"cannot bake into {self.out_dir}: its folder is not writable ({exc.__cause__ or exc}); "
+                              f"choose a writable folder") from exc
         self._remove_temporaries()
         if not job.is_file():
             write_json(job, {"job_key": self.key, "file_pattern": self.pattern})
@@ -219,17 +227,22 @@ class FrameBake:
         """Bake every frame of this process, then commit (unless ``commit`` is False or frames of other
         processes are still missing). A cancelled or failed bake leaves the previous bake in place and keeps the
         frames written so far in staging, so running again resumes."""
-        jobs = validate.integer("jobs", jobs, 1, 256)
-        if jobs > 1 and self.worker is not None and len(self.todo) > 1:
-            self._run_parallel(jobs, progress, should_cancel)
-        else:
-            while self.todo:
-                if should_cancel is not None and should_cancel():
-                    raise CancelledError("bake cancelled; the previous bake is unchanged and the frames baked so "
-                                         "far are kept for the next run")
-                self.step()
-                if progress is not None:
-                    progress(self.done, self.total, self.next_frame - 1 if self.todo else self.last)
+        try:
+            jobs = validate.integer("jobs", jobs, 1, 256)
+            if jobs > 1 and self.worker is not None and len(self.todo) > 1:
+                self._run_parallel(jobs, progress, should_cancel)
+            else:
+                while self.todo:
+                    if should_cancel is not None and should_cancel():
+                        raise CancelledError("bake cancelled; the previous bake is unchanged and the frames baked "
+                                             "so far are kept for the next run")
+                    self.step()
+                    if progress is not None:
+                        progress(self.done, self.total, self.next_frame - 1 if self.todo else self.last)
+        except BaseException:
+            if not self.done_files:  # nothing worth resuming from: leave no empty staging folder behind
+                self.abort()
+            raise
         if not commit:
             return None
         self._load_journals()  # frames other processes (farm chunks) finished meanwhile

@@ -62,6 +62,7 @@ def _cmd_bake_ldrm(args) -> int:
     from .bake import ldrm_frame_bake
     first, last = validate.parse_frame_range(args.frames)
     chunk = validate.parse_frame_range(args.chunk) if args.chunk else None
+    validate.integer("--jobs", args.jobs, 1, 256)
     values = {name: getattr(args, name) for name, *_ in field_info(LdrmParams)}
     params = LdrmParams(**values)
     fb = ldrm_frame_bake(params, args.out, first, last, only=chunk, resume=not args.no_resume)
