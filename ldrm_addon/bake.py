@@ -254,8 +254,9 @@ class FrameBake:
         import multiprocessing as mp
         from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
-        # Contiguous chunks: each worker's noise-layer cache then serves several frames in a row.
-        n = max(1, min(len(self.todo) // (jobs * 2), 24))
+        # Contiguous chunks, handed out in order: each worker's generator (kept between its chunks) then reuses
+        # its noise layers for frames in a row.
+        n = max(1, min(-(-len(self.todo) // (jobs * 4)), 48))
         chunks = [self.todo[i:i + n] for i in range(0, len(self.todo), n)]
         kind, spec = self.worker
         ctx = mp.get_context("spawn")
@@ -320,12 +321,20 @@ class FrameBake:
         shutil.rmtree(self.staging, ignore_errors=True)
 
 
+_WORKER_CACHE: dict = {}
+
+
 def _make_compute(kind: str, spec: dict):
-    """Rebuild a frame function in a worker process from plain data (closures do not cross processes)."""
-    if kind == "ldrm":
+    """Rebuild a frame function in a worker process from plain data (closures do not cross processes). The
+    generator is kept for the worker's next chunk, so its noise layers are built once per worker, not per chunk."""
+    key = (kind, json.dumps(spec, sort_keys=True))
+    if key not in _WORKER_CACHE:
+        if kind != "ldrm":
+            raise ParameterError(f"no parallel worker for bakes of kind {kind!r}")
+        _WORKER_CACHE.clear()
         gen = LdrmGenerator(LdrmParams.from_dict(spec))
-        return lambda frame: _ldrm_frame(gen, frame)
-    raise ParameterError(f"no parallel worker for bakes of kind {kind!r}")
+        _WORKER_CACHE[key] = lambda frame: _ldrm_frame(gen, frame)
+    return _WORKER_CACHE[key]
 
 
 def _worker_entry():
