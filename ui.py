@@ -3,6 +3,7 @@
 import bpy
 
 from .ldrm_addon.params import LdrmParams, field_info
+from .ldrm_addon.presets import PRESETS
 
 
 class DATA_PT_ldrm(bpy.types.Panel):
@@ -24,6 +25,9 @@ class DATA_PT_ldrm(bpy.types.Panel):
         layout.use_property_split = True
         s = context.light.ldrm
         layout.active = s.enabled
+        preset = PRESETS.get(context.light.ldrm_status.preset)
+        layout.operator_menu_enum("ldrm.apply_preset", "preset", icon="PRESET",
+                                  text=f"Preset: {preset.label}" if preset else "Apply Preset")
         col = layout.column()
         for name, *_ in field_info(LdrmParams):
             if name != "fps":
@@ -36,8 +40,9 @@ class DATA_PT_ldrm(bpy.types.Panel):
         row = layout.row(align=True)
         row.operator("ldrm.bake", icon="RENDER_ANIMATION")
         row.operator("ldrm.attach", icon="IMAGE_DATA")
-        if s.baked_last >= s.baked_first:
-            layout.label(text=f"Baked frames {s.baked_first}-{s.baked_last}")
+        from .operators.status import draw_status
+
+        draw_status(layout, context.light, context.scene)  # frames, size, time; flags an outdated bake
 
 
 class DATA_PT_ldrm_eevee(bpy.types.Panel):
@@ -72,5 +77,65 @@ class DATA_PT_ldrm_eevee(bpy.types.Panel):
         layout.operator_menu_enum("ldrm.paper_settings", "quality", icon="PRESET")
 
 
-classes = (DATA_PT_ldrm, DATA_PT_ldrm_eevee)
+class DATA_PT_ldrm_flame(bpy.types.Panel):
+    """Flame sprites on a fan of planes at the light (operators/flame.py), and the light's coupling to them."""
+
+    bl_label = "LDRM Flame"
+    bl_space_type = "PROPERTIES"
+    bl_region_type = "WINDOW"
+    bl_context = "data"
+    bl_parent_id = "DATA_PT_ldrm"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw_header(self, context):
+        self.layout.prop(context.light.ldrm_flame, "enabled", text="")
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        s = context.light.ldrm_flame
+        col = layout.column()
+        for name in ("model", "width", "height", "seed"):
+            col.prop(s, name)
+        col.separator()
+        for name in ("planes", "world_height", "offset", "strength", "cast_shadow"):
+            col.prop(s, name)
+        col.separator()
+        col.prop(s, "couple_intensity")
+        sub = col.column()
+        sub.active = s.couple_intensity
+        sub.prop(s, "coupling_depth")
+        if s.coupled:
+            sub.prop(s, "rest_energy")
+        col.separator()
+        col.prop(s, "file_format")
+        col.prop(s, "directory")
+        layout.operator("ldrm.bake_flame", icon="RENDER_ANIMATION")
+        if s.baked_last >= s.baked_first:
+            layout.label(text=f"Baked flame frames {s.baked_first}-{s.baked_last}")
+
+
+class DATA_PT_ldrm_flame_simulation(bpy.types.Panel):
+    """Every other flame parameter the chosen model reads (generated from the engine's FlameParams)."""
+
+    bl_label = "Simulation"
+    bl_space_type = "PROPERTIES"
+    bl_region_type = "WINDOW"
+    bl_context = "data"
+    bl_parent_id = "DATA_PT_ldrm_flame"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        from .operators.flame_properties import model_fields
+
+        layout = self.layout
+        layout.use_property_split = True
+        s = context.light.ldrm_flame
+        col = layout.column()
+        for name in model_fields(s.model):
+            if name not in ("model", "width", "height", "seed"):
+                col.prop(s, name)
+
+
+classes = (DATA_PT_ldrm, DATA_PT_ldrm_eevee, DATA_PT_ldrm_flame, DATA_PT_ldrm_flame_simulation)
 register, unregister = bpy.utils.register_classes_factory(classes)

@@ -74,6 +74,9 @@ class FrameBake:
         if self.out_dir.exists() and not self.out_dir.is_dir():
             raise BakeIOError(f"{self.out_dir} is a file, not a folder; choose a folder for the bake")
         self._check_foreign(self.out_dir)
+        lo, hi = validate.frame_range(*only) if only is not None else (self.first, self.last)
+        if lo < self.first or hi > self.last:
+            raise ParameterError(f"the chunk {lo}-{hi} lies outside the bake's frames {self.first}-{self.last}")
         try:
             atomic_target(self.out_dir)  # the folder that will hold the bake folder
         except BakeIOError as exc:
@@ -83,9 +86,6 @@ class FrameBake:
         self.write_options = dict(write_options or {})  # extra write_image keywords (e.g. straight alpha)
         self.manifest = dict(manifest)
         self.key = job_key(self.manifest, pattern, bits)
-        lo, hi = validate.frame_range(*only) if only is not None else (self.first, self.last)
-        if lo < self.first or hi > self.last:
-            raise ParameterError(f"the chunk {lo}-{hi} lies outside the bake's frames {self.first}-{self.last}")
         self.done_files: dict[int, dict] = {}
         self.reused = 0
         self._prepare_staging(resume)

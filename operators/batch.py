@@ -26,6 +26,7 @@ from ..ldrm_addon.bake import LDRM_PATTERN, ldrm_frame_bake
 from ..ldrm_addon.errors import LdrmError, ParameterError
 from ..node_groups import light_tree
 from .common import bake_folder, is_point_light, ldrm_light_objects
+from .flame import bake_flame_for
 from .jitter import apply_jitter
 from .scene_needs import resolve_params
 
@@ -114,6 +115,25 @@ def bake_file(args) -> int:
     jobs = validate.integer("--jobs", args.jobs, 1, 256)
     objs = _select_lights(scene, args.lights)
     finished = []
+    # Everything (LDRM, flames, dancing-shadow keys) follows the scene's range: use --frames for this run only.
+    saved_range = scene.frame_start, scene.frame_end
+    scene.frame_start, scene.frame_end = first, last
+    try:
+        _bake_lights(args, scene, objs, first, last, chunk, jobs, finished)
+    finally:
+        scene.frame_start, scene.frame_end = saved_range
+    if chunk is not None:
+        print(f"baked chunk {chunk[0]}-{chunk[1]} of {len(objs)} light(s); run without --chunk to finish",
+              flush=True)
+        return 0
+    if args.save:
+        bpy.ops.wm.save_mainfile()
+    print(f"baked {', '.join(finished)} (frames {first}-{last})" + (f"; saved {bpy.data.filepath}"
+                                                                    if args.save else ""), flush=True)
+    return 0
+
+
+def _bake_lights(args, scene, objs, first, last, chunk, jobs, finished) -> None:
     for obj in objs:
         light = obj.data
         params, reasons = resolve_params(obj, scene)
@@ -138,14 +158,11 @@ def bake_file(args) -> int:
                 apply_jitter(o, scene)
         finished.append(obj.name)
     if chunk is not None:
-        print(f"baked chunk {chunk[0]}-{chunk[1]} of {len(objs)} light(s); run without --chunk to finish",
-              flush=True)
-        return 0
-    if args.save:
-        bpy.ops.wm.save_mainfile()
-    print(f"baked {', '.join(finished)} (frames {first}-{last})" + (f"; saved {bpy.data.filepath}"
-                                                                    if args.save else ""), flush=True)
-    return 0
+        return  # flames are sequential simulations: one task per light, baked by the finishing run
+    for obj in objs:
+        if getattr(obj.data, "ldrm_flame", None) is not None and obj.data.ldrm_flame.enabled:
+            bake_flame_for(obj, scene, progress=None if args.quiet else TextProgress(f"{obj.name} flame"))
+            finished.append(f"{obj.name} flame")
 
 
 def run(argv: list[str], prog: str = "blender -c ldrm") -> int:

@@ -3,6 +3,11 @@
     .venv/bin/python sample_blends/make_samples.py
 
 - torch_corridor.blend: a torch-lit stone corridor with bump-mapped walls, like the paper's Figure 5.
+- candle_table.blend: a candle (the Candle preset, with its flame) on a wooden table in a plastered room.
+- campfire.blend: a campfire lit by three LDRM lights with different seeds (the Campfire preset), with stones,
+  logs, a tent and trees to catch the dancing shadows.
+
+Materials are procedural and nothing is packed, so the files stay small (compressed).
 
 The scenes reference no baked files; open one and press Bake LDRM (or run scripts/render_sample.py).
 """
@@ -175,6 +180,122 @@ def make_torch_corridor(path):
     print(f"wrote {path}")
 
 
+def _presets():
+    import importlib
+
+    from blender_env import MODULE
+
+    return importlib.import_module(MODULE + ".operators.presets")
+
+
+def preset_light(name, location, preset, seed=0, energy=None, flame=True):
+    """A point light with an ldrm preset applied (LDRM on; flame fan on or off)."""
+    light = bpy.data.lights.new(name, "POINT")
+    obj = bpy.data.objects.new(name, light)
+    obj.location = location
+    bpy.context.scene.collection.objects.link(obj)
+    _presets().apply_preset(obj, bpy.context.scene, preset)
+    light.ldrm.seed = seed
+    light.ldrm_flame.seed = seed
+    light.ldrm_flame.enabled = flame
+    if energy is not None:
+        light.energy = energy
+    return obj
+
+
+def camera(scene, location, rotation_deg, lens):
+    cam = bpy.data.cameras.new("Camera")
+    cam.lens = lens
+    obj = bpy.data.objects.new("Camera", cam)
+    obj.location = location
+    obj.rotation_euler = tuple(math.radians(a) for a in rotation_deg)
+    scene.collection.objects.link(obj)
+    scene.camera = obj
+    return obj
+
+
+def make_candle_table(path):
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    render_settings(scene)
+    scene.view_settings.exposure = 1.0  # a candle is a small light
+    plaster = stone_material("Plaster", base=(0.55, 0.5, 0.44), scale=0.8, bump=0.15)
+    floor_mat = stone_material("Floor Boards", base=(0.22, 0.14, 0.08), scale=0.9, bump=0.2)
+    wood = plain_material("Table Wood", (0.28, 0.15, 0.07), 0.6)
+    wax = plain_material("Wax", (0.85, 0.8, 0.7), 0.5)
+    brass = plain_material("Brass", (0.8, 0.55, 0.25), 0.35, 1.0)
+    glass = plain_material("Bottle", (0.05, 0.2, 0.08), 0.15)
+    paper = plain_material("Book", (0.45, 0.08, 0.06), 0.8)
+    w, d, h = 4.0, 4.0, 2.8
+    box("Floor", (w, d, 0.1), (0, 0, -0.05), floor_mat)
+    box("Ceiling", (w, d, 0.1), (0, 0, h + 0.05), plaster)
+    box("Wall Back", (w, 0.2, h), (0, d / 2 + 0.1, h / 2), plaster)
+    box("Wall Left", (0.2, d, h), (-w / 2 - 0.1, 0, h / 2), plaster)
+    box("Wall Right", (0.2, d, h), (w / 2 + 0.1, 0, h / 2), plaster)
+    box("Wall Front", (w, 0.2, h), (0, -d / 2 - 0.1, h / 2), plaster)
+    top = 0.75
+    box("Table Top", (1.2, 0.8, 0.05), (0, 0.6, top - 0.025), wood)
+    for i, (x, y) in enumerate(((-0.55, 0.25), (0.55, 0.25), (-0.55, 0.95), (0.55, 0.95))):
+        box(f"Table Leg {i}", (0.06, 0.06, top - 0.05), (x, y, (top - 0.05) / 2), wood)
+    cylinder("Candle Holder", 0.05, 0.02, (0, 0.6, top + 0.01), brass, vertices=32)
+    cylinder("Candle", 0.022, 0.16, (0, 0.6, top + 0.1), wax, vertices=24)
+    cylinder("Bottle", 0.04, 0.3, (0.3, 0.8, top + 0.15), glass, vertices=24)
+    box("Book", (0.22, 0.3, 0.05), (-0.3, 0.5, top + 0.025), paper, rotation=(0, 0, 0.35))
+    cylinder("Cup", 0.035, 0.08, (0.2, 0.35, top + 0.04), brass, vertices=24)
+    preset_light("Candle", (0, 0.6, top + 0.2), "candle", seed=1)
+    camera(scene, (0.0, -1.1, 1.2), (72, 0, 0), 28.0)
+    bpy.context.view_layer.objects.active = scene.objects["Candle"]
+    bpy.ops.wm.save_as_mainfile(filepath=path, compress=True)
+    print(f"wrote {path}")
+
+
+def make_campfire(path):
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    render_settings(scene)
+    ground = stone_material("Ground", base=(0.16, 0.13, 0.09), scale=0.5, bump=0.3)
+    rock = stone_material("Rock", base=(0.3, 0.29, 0.27), scale=3.0, bump=0.5)
+    bark = plain_material("Bark", (0.1, 0.06, 0.035), 0.9)
+    charred = plain_material("Charred Wood", (0.03, 0.025, 0.02), 0.9)
+    canvas = plain_material("Tent Canvas", (0.45, 0.4, 0.28), 0.9)
+    box("Ground", (30.0, 30.0, 0.2), (0, 0, -0.1), ground)
+    for i in range(9):
+        a = 2 * math.pi * i / 9
+        bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=2, radius=0.13,
+                                              location=(0.55 * math.cos(a), 0.55 * math.sin(a), 0.06))
+        st = bpy.context.active_object
+        st.name = f"Stone {i}"
+        st.scale = (1.2, 0.9, 0.7)
+        st.data.materials.append(rock)
+    for i in range(4):
+        a = math.pi * i / 4
+        log = cylinder(f"Log {i}", 0.05, 0.8, (0, 0, 0.12), charred, rotation=(0, math.radians(70), a), vertices=12)
+        log.rotation_mode = "ZYX"
+        log.rotation_euler = (0, math.radians(70), a)
+    for i, (x, y, r) in enumerate(((-2.5, 3.0, 0.2), (2.8, 3.8, 0.25), (4.5, 1.0, 0.18), (-4.0, 0.5, 0.22))):
+        cylinder(f"Tree {i}", r, 6.0, (x, y, 3.0), bark, vertices=16)
+    cylinder("Bench Log", 0.16, 1.8, (0.2, 1.6, 0.16), bark, rotation=(0, math.radians(90), 0.15), vertices=16)
+    bpy.ops.mesh.primitive_cone_add(vertices=4, radius1=1.3, depth=1.5, location=(-2.2, 1.6, 0.75),
+                                    rotation=(0, 0, math.radians(20)))
+    tent = bpy.context.active_object
+    tent.name = "Tent"
+    tent.data.materials.append(canvas)
+    # Three lights in the fire, each flickering on its own (different seeds), sharing the fire's power; one
+    # carries the flame fan.
+    for i, (x, y, z) in enumerate(((0.0, 0.0, 0.4), (0.18, -0.1, 0.3), (-0.15, 0.12, 0.32))):
+        preset_light(f"Fire {i}", (x, y, z), "campfire", seed=10 + i, energy=320.0, flame=(i == 0))
+    camera(scene, (0.3, -4.2, 1.5), (78, 0, 4), 24.0)
+    bpy.context.view_layer.objects.active = scene.objects["Fire 0"]
+    bpy.ops.wm.save_as_mainfile(filepath=path, compress=True)
+    print(f"wrote {path}")
+
+
+SAMPLES = {"torch_corridor.blend": make_torch_corridor, "candle_table.blend": make_candle_table,
+           "campfire.blend": make_campfire}
+
+
 if __name__ == "__main__":
     install_extension()
-    make_torch_corridor(os.path.join(HERE, "torch_corridor.blend"))
+    names = sys.argv[1:] or list(SAMPLES)
+    for name in names:
+        SAMPLES[name](os.path.join(HERE, name))

@@ -173,3 +173,17 @@ def test_cli_command_is_registered(ldrm, capsys):
     assert batch._handle is not None
     assert batch.cli_command(["bake", "--help"]) == 0
     assert "--chunk" in capsys.readouterr().out
+
+
+def test_batch_bakes_flames_too_but_not_in_chunks(ldrm, tmp_path, capsys):
+    blend = _scene_file(tmp_path / "a.blend", frames=(1, 3))
+    f = bpy.data.objects["Torch"].data.ldrm_flame
+    f.enabled, f.width, f.height = True, 16, 32
+    bh.save_blend(blend)
+    assert _batch(ldrm).run(["bake", blend, "--chunk", "1-2"]) == 0
+    assert not (tmp_path / "ldrm" / "Torch_flame").exists()
+    assert _batch(ldrm).run(["bake", blend, "--save"]) == 0
+    files = sorted(os.listdir(tmp_path / "ldrm" / "Torch_flame"))
+    assert files == ["flame_0001.exr", "flame_0002.exr", "flame_0003.exr", "manifest.json"]
+    bpy.ops.wm.open_mainfile(filepath=blend)
+    assert len([o for o in bpy.data.objects if o.parent and o.parent.name == "Torch"]) == 3  # the fan

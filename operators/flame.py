@@ -1,0 +1,659 @@
+"""``ldrm.bake_flame``: bake the light's flame sprites and show them as a fan of planes at the light (paper 5, 5.6).
+
+The paper draws its flames "into 2D textures and [...] onto rectangles in a fan like structure to give the torch
+a 3D look" while the LDRM does the lighting. Here:
+
+* The engine (:func:`ldrm_addon.flame.flame_frame_bake`) writes the sequence; from the UI the bake runs modally
+  with a progress bar and Esc cancels it, keeping the previous bake (the engine's staging-folder swap).
+* :func:`build_fan` gives every object that uses the light N planes, children of the light object, each turned
+  180/N degrees about the world vertical from the last, all showing one mesh (one rectangle) with one material
+  per light that plays the sequence: ``Emission(colour = sprite RGB x strength) + Transparent(1 - alpha)``.
+  The EXR is premultiplied, so its RGB is the emission as it is and alpha only says how much of what is
+  behind shows through (the image is read channel-packed, so Blender neither divides nor multiplies by alpha);
+  a straight-alpha PNG's colour is multiplied by its alpha first. Everything is get-or-create: re-running
+  replaces the fan, never duplicates it.
+* The fan is scenery, not a light: it casts no shadow by default (``visible_shadow``, for Cycles and EEVEE),
+  diffuse and volume rays do not see it and Cycles does not sample it as an emitter (the point light already
+  carries the flame's light; the fan lighting the scene too would count it twice). Camera, glossy and
+  transmission rays see it, so it shows in mirrors and through glass.
+* Coupling (:func:`apply_coupling`): the light's Power is keyed from the bake's per-frame flame power,
+  ``energy(f) = base x (1 - depth + depth x power(f) / mean power)``, so the light flickers in step with the
+  flame you see. The LDRM map is energy-normalised (each frame's mean radiance is the light's power), so keying
+  Power scales the LDRM's overall level too, in Cycles through the light tree and in EEVEE through the spot
+  cluster (re-fitted here when the light has one); the engine's own ``flicker`` parameter stays as it is.
+  Keyframes, not drivers: they survive files opened with auto-run off.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+
+import bpy
+import numpy as np
+from bpy_extras import anim_utils
+
+from ..ldrm_addon.bake import frame_file, load_manifest
+from ..ldrm_addon.errors import BakeIOError, CancelledError, LdrmError, ParameterError
+from ..ldrm_addon.flame import PATTERN_EXR, PATTERN_PNG, flame_frame_bake
+from .common import _raw_folder, active_point_light, folder_name, is_point_light, scene_frames
+from .flame_properties import flame_params
+
+COLLECTION = "LDRM Flames"
+PLANE_TAG = "ldrm_flame_plane"       # custom property on managed plane objects: the plane's index in its fan
+COLLECTION_TAG = "ldrm_flames"
+OWNER_KEY = "ldrm_flame_light"       # on the material, image and mesh: the light they belong to
+ACTION_TAG = "ldrm_flame_action"
+VERSION_KEY = "ldrm_version"
+MATERIAL_VERSION = 1
+GROUP = "LDRM Flame Coupling"        # F-curve group of the coupling keys
+# EEVEE 5.0 needs a transparent render method for the sprite's alpha. 'BLENDED' composites it smoothly at any
+# sample count and writes it to the film's alpha; 'DITHERED' converges only with many samples (measured on a
+# 32 x 64 sprite, mean |alpha - sprite alpha|: blended 0.006 at 1 sample; dithered 0.20 at 1, 0.032 at 16).
+# Blended surfaces are sorted per object (the fan's planes share an origin, so crossing planes composite in
+# object order where both are partly transparent; the opaque core and the sums are unaffected).
+RENDER_METHOD = "BLENDED"
+N_TEX, N_PREMUL, N_EMIT, N_ONE_MINUS, N_TRANSP, N_ADD, N_OUT = (
+    "Flame Sprite", "Premultiply", "Flame Emission", "One Minus Alpha", "See Through", "Add", "Material Output")
+
+
+# ----- where the frames go ------------------------------------------------------------------------------------
+
+def _raw_flame_folder(light) -> str:
+    return light.ldrm_flame.directory or f"//ldrm/{folder_name(light.name)}_flame/"
+
+
+def _abs(raw: str) -> str:
+    return os.path.normcase(os.path.normpath(bpy.path.abspath(raw)))
+
+
+def flame_folder(light) -> str:
+    """Absolute flame folder of ``light``: its Flame Folder, or //ldrm/<light name>_flame/."""
+    raw = _raw_flame_folder(light)
+    if raw.startswith("//") and not bpy.data.filepath:
+        raise BakeIOError("save the blend file first: the flame frames go to a folder relative to it "
+                          f"({raw}); or set an absolute Flame Folder")
+    path = os.path.normpath(bpy.path.abspath(raw))
+    key = os.path.normcase(path)
+    for other in bpy.data.lights:
+        if getattr(other, "ldrm", None) is None:
+            continue
+        # A bake replaces its whole folder, so it must never share one with an LDRM map (this light's included).
+        if (other == light or other.ldrm.enabled) and _abs(_raw_folder(other)) == key:
+            raise BakeIOError(f"the flame of '{light.name}' would bake into the LDRM folder of '{other.name}' "
+                              f"({raw}); give the flame its own Flame Folder")
+        if other != light and other.ldrm_flame.enabled and _abs(_raw_flame_folder(other)) == key:
+            raise BakeIOError(f"the flames of '{light.name}' and '{other.name}' would bake into the same folder "
+                              f"{raw}; rename one of the lights or give one its own Flame Folder")
+    return path
+
+
+def baked_manifest(light) -> dict | None:
+    """The manifest of the light's last flame bake, or None (no bake, or the folder cannot be resolved)."""
+    try:
+        return load_manifest(flame_folder(light))
+    except LdrmError:
+        return None
+
+
+# ----- owned data blocks --------------------------------------------------------------------------------------
+
+def _users(light) -> list:
+    return sorted((o for o in bpy.data.objects if o.data is light), key=lambda o: o.name)
+
+
+def _owned(light, attr: str):
+    """``light.ldrm_flame.<attr>`` if it belongs to ``light``, else None (a duplicated light shares its
+    original's blocks until its first bake and must then get its own; see node_groups/light_tree._owned)."""
+    value = getattr(light.ldrm_flame, attr)
+    if value is None:
+        return None
+    if value.get(OWNER_KEY) == light.name:
+        return value
+    shared = any(other != light and getattr(getattr(other, "ldrm_flame", None), attr, None) == value
+                 for other in bpy.data.lights)
+    return None if shared else value
+
+
+def ensure_image(light, first_file: str, file_format: str) -> bpy.types.Image:
+    """Get or create the light's flame sequence image, pointing at ``first_file``."""
+    path = first_file
+    if bpy.data.filepath:
+        try:
+            path = bpy.path.relpath(first_file)
+        except ValueError:  # another drive on Windows
+            path = first_file
+    img = _owned(light, "image")
+    if img is None:
+        img = bpy.data.images.load(first_file, check_existing=False)
+        img.name = f"LDRM Flame {light.name}"
+    img.filepath = path
+    img.source = "SEQUENCE"
+    img.colorspace_settings.name = "Linear Rec.709" if file_format == "exr" else "sRGB"
+    # Channel packed: RGB and alpha are read as stored. The EXR's RGB is already premultiplied emission; the
+    # material multiplies a straight PNG's colour by its alpha itself.
+    img.alpha_mode = "CHANNEL_PACKED"
+    img.reload()
+    img[OWNER_KEY] = light.name
+    light.ldrm_flame.image = img
+    return img
+
+
+def _node(tree, name, idname, location):
+    node = tree.nodes.get(name)
+    if node is not None and node.bl_idname != idname:
+        tree.nodes.remove(node)
+        node = None
+    if node is None:
+        node = tree.nodes.new(idname)
+        node.name = node.label = name
+        node.location = location
+    return node
+
+
+def _build_material(mat) -> None:
+    tree = mat.node_tree
+    tree.nodes.clear()
+    tex = _node(tree, N_TEX, "ShaderNodeTexImage", (-700, 0))
+    tex.interpolation = "Linear"
+    tex.extension = "EXTEND"
+    premul = _node(tree, N_PREMUL, "ShaderNodeVectorMath", (-400, 100))
+    premul.operation = "MULTIPLY"
+    emit = _node(tree, N_EMIT, "ShaderNodeEmission", (-200, 100))
+    inv = _node(tree, N_ONE_MINUS, "ShaderNodeMath", (-400, -150))
+    inv.operation = "SUBTRACT"
+    inv.inputs[0].default_value = 1.0
+    inv.use_clamp = True
+    transp = _node(tree, N_TRANSP, "ShaderNodeBsdfTransparent", (-200, -150))
+    add = _node(tree, N_ADD, "ShaderNodeAddShader", (50, 0))
+    out = _node(tree, N_OUT, "ShaderNodeOutputMaterial", (250, 0))
+    out.target = "ALL"
+    links = tree.links
+    links.new(tex.outputs["Color"], premul.inputs[0])
+    links.new(premul.outputs["Vector"], emit.inputs["Color"])
+    links.new(tex.outputs["Alpha"], inv.inputs[1])
+    links.new(inv.outputs["Value"], transp.inputs["Color"])
+    links.new(emit.outputs["Emission"], add.inputs[0])
+    links.new(transp.outputs["BSDF"], add.inputs[1])
+    links.new(add.outputs["Shader"], out.inputs["Surface"])
+    mat[VERSION_KEY] = MATERIAL_VERSION
+
+
+def ensure_material(light) -> bpy.types.Material:
+    """Get or create (or upgrade in place) the light's flame material "LDRM Flame (<light>)"."""
+    mat = _owned(light, "material")
+    if mat is None:
+        mat = bpy.data.materials.new(f"LDRM Flame ({light.name})")
+        if mat.node_tree is None:  # Blender < 5.0
+            mat.use_nodes = True
+    if int(mat.get(VERSION_KEY, 0)) != MATERIAL_VERSION or any(
+            n not in mat.node_tree.nodes for n in (N_TEX, N_PREMUL, N_EMIT, N_TRANSP, N_OUT)):
+        image = mat.node_tree.nodes[N_TEX].image if N_TEX in mat.node_tree.nodes else None
+        _build_material(mat)
+        mat.node_tree.nodes[N_TEX].image = image
+    mat[OWNER_KEY] = light.name
+    # Both sides show the flame; EEVEE blends the alpha; a shadow, if switched on, follows the alpha.
+    mat.use_backface_culling = False
+    mat.use_backface_culling_shadow = False
+    mat.surface_render_method = RENDER_METHOD
+    mat.use_transparency_overlap = True
+    mat.use_transparent_shadow = True
+    mat.cycles.emission_sampling = "NONE"  # scenery: the point light carries the flame's light
+    mat.diffuse_color = (1.0, 0.45, 0.1, 0.6)  # solid-mode viewport colour
+    light.ldrm_flame.material = mat
+    return mat
+
+
+def configure_material(mat, image, first: int, count: int, strength: float, file_format: str) -> None:
+    """Point the material at the sequence: scene frame f shows file f for f in first..first+count-1 (held
+    outside), as node_groups/projection.configure_projection maps the LDRM sequence."""
+    tree = mat.node_tree
+    tex = tree.nodes[N_TEX]
+    tex.image = image
+    iu = tex.image_user
+    iu.frame_start = first
+    iu.frame_duration = count
+    iu.frame_offset = first - 1
+    iu.use_cyclic = False
+    iu.use_auto_refresh = True
+    premul = tree.nodes[N_PREMUL]
+    for link in list(premul.inputs[1].links):
+        tree.links.remove(link)
+    if file_format == "exr":
+        premul.inputs[1].default_value = (1.0, 1.0, 1.0)
+    else:
+        tree.links.new(tex.outputs["Alpha"], premul.inputs[1])
+    tree.nodes[N_EMIT].inputs["Strength"].default_value = strength
+
+
+def _quad(light, aspect: float, source_y: float):
+    s = light.ldrm_flame
+    h = s.world_height
+    w = h * aspect
+    z0 = s.offset - source_y * h  # the sprite's heat source (source_y up its height) sits at the offset
+    return [(-0.5 * w, 0.0, z0), (0.5 * w, 0.0, z0), (0.5 * w, 0.0, z0 + h), (-0.5 * w, 0.0, z0 + h)]
+
+
+def ensure_mesh(light, aspect: float | None = None, source_y: float | None = None) -> bpy.types.Mesh:
+    """Get or create the light's flame rectangle (in the plane y = 0, facing -Y, UV (0, 0) bottom left, so the
+    image's top, where flames rise, is up); rebuilt from the light's settings each time. ``aspect`` (width /
+    height) and ``source_y`` are the baked sprite's; by default those the mesh was last built with."""
+    me = _owned(light, "mesh")
+    if me is None:
+        me = bpy.data.meshes.new(f"LDRM Flame ({light.name})")
+    aspect = float(me.get("ldrm_aspect", 0.5) if aspect is None else aspect)
+    source_y = float(me.get("ldrm_source_y", 0.0) if source_y is None else source_y)
+    me.clear_geometry()
+    me.from_pydata(_quad(light, aspect, source_y), [], [(0, 1, 2, 3)])
+    uv = me.uv_layers.new(name="UVMap")
+    uv.data.foreach_set("uv", [0.0, 0.0, 1.0, 0.0, 1.0, 1.0, 0.0, 1.0])
+    me.update()
+    me["ldrm_aspect"], me["ldrm_source_y"] = aspect, source_y
+    me[OWNER_KEY] = light.name
+    mat = light.ldrm_flame.material
+    if mat is not None and (len(me.materials) != 1 or me.materials[0] != mat):
+        me.materials.clear()
+        me.materials.append(mat)
+    light.ldrm_flame.mesh = me
+    return me
+
+
+# ----- the fan ------------------------------------------------------------------------------------------------
+
+def _collection(scene) -> bpy.types.Collection:
+    coll = next((c for c in bpy.data.collections if c.get(COLLECTION_TAG)), None)
+    if coll is None:
+        coll = bpy.data.collections.new(COLLECTION)
+        coll[COLLECTION_TAG] = True
+    if scene is not None and coll.name not in scene.collection.children and not any(
+            coll.name in c.children for c in scene.collection.children_recursive):
+        scene.collection.children.link(coll)
+    return coll
+
+
+def fan_planes(obj) -> list:
+    """The managed flame planes of ``obj``, in index order."""
+    return sorted((c for c in obj.children if PLANE_TAG in c), key=lambda c: int(c[PLANE_TAG]))
+
+
+def _set_plane_state(plane, s) -> None:
+    plane.visible_shadow = s.cast_shadow
+    plane.visible_diffuse = False          # scenery, not a light: see the module docstring
+    plane.visible_volume_scatter = False
+    plane.hide_probe_volume = True         # nor baked into EEVEE's irradiance volumes
+    plane.hide_render = plane.hide_viewport = not s.enabled
+
+
+def build_fan(obj, scene=None, planes: int | None = None) -> list:
+    """Get or create the fan of ``obj`` (a light object): ``planes`` (default: the light's setting) children
+    "<obj> Flame k" in the "LDRM Flames" collection, showing the light's flame mesh, turned k x 180/N degrees
+    about the world vertical and upright whatever the lamp's rotation when built. Surplus planes are removed.
+    The light's flame material and mesh must exist (a bake makes them). Returns the planes."""
+    light = obj.data
+    s = light.ldrm_flame
+    n = int(s.planes if planes is None else planes)
+    if not 1 <= n <= 1024:
+        raise ParameterError(f"a fan needs 1 to 1024 planes, got {n}")
+    me = s.mesh if s.mesh is not None else ensure_mesh(light)
+    coll = _collection(scene or bpy.context.scene)
+    existing = fan_planes(obj)
+    for extra in existing[n:]:
+        bpy.data.objects.remove(extra)
+    by_index = {int(p[PLANE_TAG]): p for p in existing[:n]}
+    import mathutils
+
+    # Undo the lamp's world rotation and scale, so the fan stands upright at unit size on the light.
+    m = obj.matrix_world.to_3x3()
+    inv = m.inverted_safe().to_4x4() if abs(m.determinant()) > 1e-12 else mathutils.Matrix.Identity(4)
+    out = []
+    for k in range(n):
+        plane = by_index.get(k)
+        if plane is None or plane.data is None or plane.type != "MESH":
+            if plane is not None:
+                bpy.data.objects.remove(plane)
+            plane = bpy.data.objects.new(f"{obj.name} Flame {k}", me)
+            plane[PLANE_TAG] = k
+        plane.name = f"{obj.name} Flame {k}"
+        plane.data = me
+        if plane.name not in coll.objects:
+            coll.objects.link(plane)
+        plane.parent = obj
+        plane.matrix_parent_inverse = mathutils.Matrix.Identity(4)
+        plane.matrix_basis = inv @ mathutils.Matrix.Rotation(math.pi * k / n, 4, "Z")
+        plane.hide_select = True
+        _set_plane_state(plane, s)
+        out.append(plane)
+    return out
+
+
+def remove_fan(obj) -> int:
+    """Delete ``obj``'s flame planes; returns how many."""
+    planes = fan_planes(obj)
+    for p in planes:
+        bpy.data.objects.remove(p)
+    return len(planes)
+
+
+# ----- coupling: the light's power follows the flame -------------------------------------------------------------
+
+def flame_power_curve(manifest: dict) -> tuple[np.ndarray, np.ndarray]:
+    """(frames, flame power) of a flame bake's manifest, in frame order."""
+    files = sorted(manifest.get("files", []), key=lambda e: int(e["frame"]))
+    if not files or any("flame_power" not in e for e in files):
+        raise BakeIOError("the flame bake's manifest has no per-frame flame power; bake the flame again")
+    return (np.array([int(e["frame"]) for e in files], dtype=np.float64),
+            np.array([float(e["flame_power"]) for e in files], dtype=np.float64))
+
+
+COUPLING_SWING = 0.25  # relative power change per standard deviation of flame power, at depth 1
+
+
+def coupled_energy(rest: float, depth: float, power) -> np.ndarray:
+    """``rest x clip(1 + depth x 0.25 x (power - mean) / std, 0, 2)``: the light follows the flame's *fluctuation*.
+
+    A flame's total heat varies only by a few per cent from frame to frame, so following ``power / mean`` would
+    leave the light almost steady; standardising makes depth 1 swing the light by 25 % per standard deviation of
+    the flame power, in step with the flame you see. A steady (or dark) flame keeps the rest power.
+    """
+    power = np.asarray(power, dtype=np.float64)
+    std = float(power.std()) if power.size else 0.0
+    if not std > 1e-12 * max(1.0, float(np.abs(power).max(initial=0.0))):
+        return np.full(power.shape, float(rest))
+    z = (power - power.mean()) / std
+    return rest * np.clip(1.0 + depth * COUPLING_SWING * z, 0.0, 2.0)
+
+
+def _channelbag(light, create: bool):
+    ad = light.animation_data or (light.animation_data_create() if create else None)
+    if ad is None:
+        return None
+    if ad.action is None:
+        if not create:
+            return None
+        ad.action = bpy.data.actions.new(f"{light.name} Action")
+        ad.action[ACTION_TAG] = True
+    if ad.action_slot is None:
+        if not create:
+            return None
+        ad.action_slot = ad.action.slots.new(id_type="LIGHT", name=light.name)
+    if create:
+        return anim_utils.action_ensure_channelbag_for_slot(ad.action, ad.action_slot)
+    return anim_utils.action_get_channelbag_for_slot(ad.action, ad.action_slot)
+
+
+def _remove_energy_curve(light) -> None:
+    cb = _channelbag(light, create=False)
+    if cb is None:
+        return
+    for fc in [fc for fc in cb.fcurves if fc.data_path == "energy"]:
+        cb.fcurves.remove(fc)
+    ad = light.animation_data
+    action = ad.action
+    if action.get(ACTION_TAG) and not any(len(bag.fcurves) for layer in action.layers for strip in layer.strips
+                                          for bag in strip.channelbags):
+        ad.action = None  # our own action, now empty: leave nothing behind
+        if action.users == 0:
+            bpy.data.actions.remove(action)
+
+
+def apply_coupling(light, manifest: dict) -> int:
+    """Key ``light.energy`` from the bake's flame power (LINEAR keys, one per baked frame); returns the key count.
+
+    The base power is stored the first time (``rest_energy``), so running again replaces the keys without
+    compounding. Any other animation of the light's Power is replaced.
+    """
+    s = light.ldrm_flame
+    frames, power = flame_power_curve(manifest)
+    if not s.coupled:
+        _syncing.add(light.name)
+        try:
+            s.rest_energy = light.energy
+        finally:
+            _syncing.discard(light.name)
+        s.coupled = True
+    energy = coupled_energy(s.rest_energy, s.coupling_depth, power)
+    _remove_energy_curve(light)
+    cb = _channelbag(light, create=True)
+    fc = cb.fcurves.new("energy", index=0, group_name=GROUP)
+    n = len(frames)
+    fc.keyframe_points.add(n)
+    fc.keyframe_points.foreach_set("co", np.column_stack([frames, energy]).astype(np.float32).ravel())
+    fc.keyframe_points.foreach_set("interpolation", np.ones(n, dtype=np.int32))  # LINEAR
+    fc.update()
+    return n
+
+
+def remove_coupling(light) -> bool:
+    """Remove the coupling keys and put the base power back; False if the light was not coupled."""
+    s = light.ldrm_flame
+    if not s.coupled:
+        return False
+    _remove_energy_curve(light)
+    light.energy = s.rest_energy
+    s.coupled = False
+    return True
+
+
+def _refresh_eevee(light, scene) -> None:
+    """The EEVEE spot cluster keys each spot from the light's (animated) power: re-fit it if there is one."""
+    from . import eevee
+
+    users = _users(light)
+    if scene is not None and users and getattr(light.ldrm, "eevee_active", False):
+        eevee.refresh_after_bake(users[0], scene)
+
+
+def sync_coupling(light, manifest: dict | None = None) -> None:
+    """Make the light's Power keys match its coupling settings and flame bake."""
+    s = light.ldrm_flame
+    if not s.couple_intensity:
+        remove_coupling(light)
+        return
+    manifest = manifest if manifest is not None else baked_manifest(light)
+    if manifest is not None:
+        apply_coupling(light, manifest)
+
+
+# ----- live updates from the settings (flame_properties callbacks) ----------------------------------------------
+
+def on_enabled(light, scene) -> None:
+    for obj in _users(light):
+        for p in fan_planes(obj):
+            p.hide_render = p.hide_viewport = not light.ldrm_flame.enabled
+
+
+def on_shadow(light, scene) -> None:
+    for obj in _users(light):
+        for p in fan_planes(obj):
+            p.visible_shadow = light.ldrm_flame.cast_shadow
+
+
+def on_strength(light, scene) -> None:
+    mat = light.ldrm_flame.material
+    if mat is not None and N_EMIT in mat.node_tree.nodes:
+        mat.node_tree.nodes[N_EMIT].inputs["Strength"].default_value = light.ldrm_flame.strength
+
+
+def on_geometry(light, scene) -> None:
+    if light.ldrm_flame.mesh is not None:
+        ensure_mesh(light)
+
+
+def on_planes(light, scene) -> None:
+    if light.ldrm_flame.mesh is None:
+        return
+    for obj in _users(light):
+        if fan_planes(obj):
+            build_fan(obj, scene)
+
+
+_syncing: set = set()  # lights whose coupling is being written (apply_coupling sets rest_energy, which calls back)
+
+
+def on_coupling(light, scene) -> None:
+    s = light.ldrm_flame
+    if light.name in _syncing or not (s.couple_intensity or s.coupled):
+        return
+    _syncing.add(light.name)
+    try:
+        sync_coupling(light)  # nothing baked yet: nothing to key (the bake couples)
+    finally:
+        _syncing.discard(light.name)
+
+
+# ----- baking ---------------------------------------------------------------------------------------------------
+
+class FlameJob:
+    """One light's flame bake (the engine's FrameBake) plus what is needed to show the result."""
+
+    def __init__(self, obj, scene, only: tuple[int, int] | None = None):
+        self.obj, self.scene = obj, scene
+        self.light = light = obj.data
+        self.params = flame_params(light)
+        self.format = light.ldrm_flame.file_format
+        self.first, self.last = scene_frames(scene)
+        self.folder = flame_folder(light)
+        self.bake = flame_frame_bake(self.params, self.folder, self.first, self.last, self.format, only=only)
+
+    @property
+    def pattern(self) -> str:
+        return PATTERN_EXR if self.format == "exr" else PATTERN_PNG
+
+    def finish(self, manifest: dict | None = None) -> dict:
+        """Commit (unless ``manifest`` is the committed one) and build or update the fan and the coupling."""
+        manifest = manifest if manifest is not None else self.bake.commit()
+        return show_flame(self.obj, self.scene, self.folder, manifest, self.format)
+
+
+def show_flame(obj, scene, folder: str, manifest: dict, file_format: str) -> dict:
+    """Point the light's flame material at the bake in ``folder`` and build the fan of every object using the
+    light, then sync the coupling keys. Returns a summary."""
+    light = obj.data
+    s = light.ldrm_flame
+    first, last = int(manifest["frames"]["first"]), int(manifest["frames"]["last"])
+    pattern = manifest.get("file_pattern") or (PATTERN_EXR if file_format == "exr" else PATTERN_PNG)
+    p = manifest["parameters"]
+    mat = ensure_material(light)
+    img = ensure_image(light, os.path.join(folder, frame_file(pattern, first)), file_format)
+    configure_material(mat, img, first, last - first + 1, s.strength, file_format)
+    ensure_mesh(light, aspect=p["width"] / p["height"], source_y=p["source_y"])
+    s.enabled = True
+    s.baked_first, s.baked_last = first, last
+    planes = []
+    for user in _users(light):
+        if scene is None or user.name in scene.objects or user is obj:
+            planes += build_fan(user, scene)
+    was_coupled = s.coupled
+    sync_coupling(light, manifest)
+    if s.coupled or was_coupled:
+        _refresh_eevee(light, scene)
+    return {"light": light.name, "planes": len(planes), "frames": last - first + 1, "folder": folder,
+            "coupled": s.coupled}
+
+
+def bake_flame_for(obj, scene, progress=None, only: tuple[int, int] | None = None) -> dict | None:
+    """Everything ``ldrm.bake_flame`` does, without an operator (for the batch command): bake ``obj``'s flame over
+    the scene's frame range, then build the fan and the coupling keys. ``progress(done, total, frame)`` as in
+    the engine. With ``only`` (a farm chunk) just those frames are baked and nothing is shown; returns None
+    then (and whenever frames of other chunks are still missing), else a summary dict."""
+    if not is_point_light(obj):
+        raise ParameterError(f"'{obj.name}' is not a point light; flames need a point light")
+    job = FlameJob(obj, scene, only=only)
+    manifest = job.bake.run(progress, commit=only is None)
+    if manifest is None:
+        return None
+    return job.finish(manifest)
+
+
+class LDRM_OT_bake_flame(bpy.types.Operator):
+    """Bake flame sprites over the scene's frame range and show them as a fan of planes at the light (Esc
+    cancels and keeps the previous bake)"""
+
+    bl_idname = "ldrm.bake_flame"
+    bl_label = "Bake Flame"
+    bl_options = {"REGISTER", "UNDO"}
+
+    _timer = None
+
+    @classmethod
+    def poll(cls, context):
+        if not is_point_light(context.active_object):
+            cls.poll_message_set("Select a point light")
+            return False
+        return True
+
+    def _start(self, context) -> None:
+        self._job = FlameJob(active_point_light(context), context.scene)
+
+    def _summary(self, info: dict) -> str:
+        s = f"{info['light']}: baked {info['frames']} flame frame(s), {info['planes']} plane(s)"
+        return s + (", power coupled to the flame" if info["coupled"] else "")
+
+    def execute(self, context):
+        try:
+            self._start(context)
+            while self._job.bake.step():
+                pass
+            info = self._job.finish()
+        except LdrmError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        self.report({"INFO"}, self._summary(info))
+        return {"FINISHED"}
+
+    def invoke(self, context, event):
+        try:
+            self._start(context)
+        except LdrmError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        wm = context.window_manager
+        wm.progress_begin(0, max(1, self._job.bake.total))
+        self._timer = wm.event_timer_add(0.01, window=context.window)
+        wm.modal_handler_add(self)
+        return {"RUNNING_MODAL"}
+
+    def _end(self, context):
+        wm = context.window_manager
+        if self._timer is not None:
+            wm.event_timer_remove(self._timer)
+            self._timer = None
+        wm.progress_end()
+
+    def modal(self, context, event):
+        if event.type == "ESC":
+            self._end(context)
+            # The frames written so far stay in the staging folder (baking again resumes); the previous bake and
+            # fan stay as they were.
+            self.report({"WARNING"}, str(CancelledError("flame bake cancelled; the previous bake is unchanged, "
+                                                        "and baking again resumes")))
+            return {"CANCELLED"}
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        try:
+            t_end = time.perf_counter() + 0.1
+            more = True
+            while more and time.perf_counter() < t_end:
+                more = self._job.bake.step()
+            context.window_manager.progress_update(self._job.bake.done)
+            if more:
+                return {"RUNNING_MODAL"}
+            info = self._job.finish()
+        except LdrmError as exc:
+            self._end(context)
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        except BaseException:
+            self._end(context)
+            raise
+        self._end(context)
+        self.report({"INFO"}, self._summary(info))
+        return {"FINISHED"}
+
+    def cancel(self, context):
+        self._end(context)
+
+
+classes = (LDRM_OT_bake_flame,)
+register, unregister = bpy.utils.register_classes_factory(classes)

@@ -1,0 +1,162 @@
+"""The flame-sprite settings of a point light (``light.ldrm_flame``), and their translation into engine parameters.
+
+The simulation, colour and sprite-size properties are generated from :class:`ldrm_addon.flame.FlameParams`
+(fields with ``choices`` become enums), so tooltips, ranges and defaults are the engine's own. Blender-only
+settings (the fan, coupling, output) are declared here. Data flows one way: these properties ->
+:func:`flame_params` -> engine -> files -> the fan's material (``operators/flame.py``).
+"""
+
+from __future__ import annotations
+
+import bpy
+import numpy as np
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
+
+from ..ldrm_addon.flame import FlameParams
+from ..ldrm_addon.params import field_info
+
+# Engine fields whose Blender name would clash with a Blender-only setting get a clearer label.
+_LABELS = {"width": "Sprite Width", "height": "Sprite Height", "t_min": "Cool Temperature",
+           "t_max": "Hot Temperature", "intensity": "Sprite Intensity", "lbm_tau": "LBM Relaxation Time",
+           "lbm_speed": "LBM Buoyancy Speed", "lbm_smagorinsky": "LBM Smagorinsky",
+           "lbm_diffusivity": "LBM Diffusivity", "lbm_cooling": "LBM Cooling",
+           "lbm_source_rate": "LBM Source Rate", "lbm_steps_per_frame": "LBM Steps per Frame"}
+_CHOICE_LABELS = {"classic": ("Classic", "The paper's lattice fire (Listing 1): fast, soft flames"),
+                  "lbm": ("Lattice Boltzmann", "A lattice-Boltzmann flow with buoyancy: slower, curling tongues "
+                                               "and eddies")}
+MAX_PLANES = 32
+
+
+def _engine_properties() -> dict:
+    props = {}
+    for name, typ, default, md in field_info(FlameParams):
+        label = _LABELS.get(name, name.replace("_", " ").title())
+        desc = md["help"] + (f" ({md['unit']})" if md.get("unit") else "")
+        kw = {"name": label, "description": desc, "default": default}
+        if md.get("choices"):
+            items = [(c, *_CHOICE_LABELS.get(c, (c.title(), c))) for c in md["choices"]]
+            props[name] = EnumProperty(items=items, **kw)
+            continue
+        if typ is bool:
+            props[name] = BoolProperty(**kw)
+            continue
+        lo, hi = md.get("min"), md.get("max")
+        slo, shi = md.get("soft") or (lo, hi)
+        for key, val in (("min", lo), ("max", hi), ("soft_min", slo), ("soft_max", shi)):
+            if val is not None:
+                kw[key] = typ(val)
+        if typ is int:
+            props[name] = IntProperty(**kw)
+        else:
+            props[name] = FloatProperty(**kw, step=10, precision=3)
+    return props
+
+
+# Update callbacks: live changes to an existing fan. The work lives in operators/flame.py (imported late: it
+# imports this module).
+def _update(fn_name: str):
+    def update(self, context):
+        from . import flame
+
+        getattr(flame, fn_name)(self.id_data, context.scene if context else None)
+    return update
+
+
+_FILE_FORMATS = [("exr", "OpenEXR", "Linear half-float RGBA with premultiplied alpha (lossless, keeps HDR)"),
+                 ("png8", "PNG 8-bit", "sRGB RGBA with straight alpha, 8 bits (small files, clipped to 1)"),
+                 ("png16", "PNG 16-bit", "sRGB RGBA with straight alpha, 16 bits (clipped to 1)")]
+
+
+class LdrmFlameSettings(bpy.types.PropertyGroup):
+    __annotations__ = {
+        "enabled": BoolProperty(
+            name="Flame", default=False, update=_update("on_enabled"),
+            description="Show the baked flame sprites as a fan of planes at this light (paper 5: flames drawn "
+                        "as 2D textures on rectangles arranged like a fan). Off hides the fan"),
+        "directory": StringProperty(
+            name="Flame Folder", subtype="DIR_PATH", default="",
+            description="Where the flame frames go. Empty: //ldrm/<light name>_flame/ beside the blend file"),
+        "file_format": EnumProperty(name="File Format", items=_FILE_FORMATS, default="exr",
+                                    description="File type of the flame frames"),
+        "planes": IntProperty(
+            name="Planes", default=3, min=1, max=MAX_PLANES, soft_min=2, soft_max=8, update=_update("on_planes"),
+            description="Rectangles in the fan, each turned 180/N degrees about the vertical from the last; "
+                        "more look rounder from every side and cost a little more"),
+        "world_height": FloatProperty(
+            name="Flame Height", default=0.4, min=1e-4, soft_min=0.02, soft_max=5.0, unit="LENGTH",
+            subtype="DISTANCE", update=_update("on_geometry"),
+            description="Height of the sprite in the scene; its width follows the sprite's aspect ratio"),
+        "offset": FloatProperty(
+            name="Base Offset", default=0.0, soft_min=-1.0, soft_max=1.0, unit="LENGTH", subtype="DISTANCE",
+            update=_update("on_geometry"),
+            description="Height of the flame's base (the heat source of the sprite) above the light; 0 puts the "
+                        "base at the light, negative values lower the flame below it"),
+        "strength": FloatProperty(
+            name="Emission Strength", default=1.0, min=0.0, soft_max=20.0, update=_update("on_strength"),
+            description="Multiplies the sprite's baked emission as the camera sees it (the fan lights nothing: "
+                        "the light itself does)"),
+        "cast_shadow": BoolProperty(
+            name="Cast Shadow", default=False, update=_update("on_shadow"),
+            description="Let the fan cast shadows. Off by default: the fan sits at the light and would shadow "
+                        "its own light"),
+        "couple_intensity": BoolProperty(
+            name="Couple Light to Flame", default=False, update=_update("on_coupling"),
+            description="Key the light's power from the flame's power frame by frame, so the light flickers "
+                        "in step with the flame you see (keyframes on Power; off restores the base power)"),
+        "coupling_depth": FloatProperty(
+            name="Coupling Depth", default=0.5, min=0.0, max=1.0, subtype="FACTOR", update=_update("on_coupling"),
+            description="How much the light follows the flame: at 1 its power swings 25% per standard deviation "
+                        "of the flame's total heat, in step with the flame; 0 keeps the base power"),
+        "rest_energy": FloatProperty(
+            name="Base Power", default=0.0, min=0.0, soft_max=10000.0, unit="POWER", update=_update("on_coupling"),
+            description="The light's power the coupling modulates (the power it had when coupling was "
+                        "switched on; restored when it is switched off)"),
+        "coupled": BoolProperty(name="Coupled", default=False, options={"HIDDEN"},
+                                description="The light's power carries flame-coupling keys (set by LDRM)"),
+        **_engine_properties(),
+        "material": PointerProperty(type=bpy.types.Material, name="Flame Material", options={"HIDDEN"},
+                                    description="The material that plays the flame sequence (managed by LDRM)"),
+        "image": PointerProperty(type=bpy.types.Image, name="Flame Image", options={"HIDDEN"},
+                                 description="The baked flame sequence (managed by LDRM)"),
+        "mesh": PointerProperty(type=bpy.types.Mesh, name="Flame Mesh", options={"HIDDEN"},
+                                description="The rectangle every plane of the fan shows (managed by LDRM)"),
+        "baked_first": IntProperty(name="First Baked Frame", default=0, options={"HIDDEN"},
+                                   description="First frame of the last successful flame bake (set by LDRM)"),
+        "baked_last": IntProperty(name="Last Baked Frame", default=-1, options={"HIDDEN"},
+                                  description="Last frame of the last successful flame bake; below the first "
+                                              "when nothing is baked (set by LDRM)"),
+    }
+
+
+ENGINE_FIELDS = tuple(name for name, *_ in field_info(FlameParams))
+
+
+def flame_params(light: bpy.types.Light) -> FlameParams:
+    """The engine parameters of ``light``'s flame (validated by the engine)."""
+    s = light.ldrm_flame
+    values = {}
+    for name in ENGINE_FIELDS:
+        v = getattr(s, name)
+        # Float properties are float32: take the shortest decimal that rounds to the stored value, so the
+        # 0.2 a user typed (or a default) reaches the engine as 0.2, not 0.2000000030 (which a bound rejects).
+        values[name] = float(str(np.float32(v))) if isinstance(v, float) else v
+    return FlameParams(**values)
+
+
+def model_fields(model: str) -> list[str]:
+    """Engine fields the given model reads (for the panel)."""
+    return [name for name, _, _, md in field_info(FlameParams) if model in md.get("models", (model,))]
+
+
+classes = (LdrmFlameSettings,)
+_register, _unregister = bpy.utils.register_classes_factory(classes)
+
+
+def register():
+    _register()
+    bpy.types.Light.ldrm_flame = PointerProperty(type=LdrmFlameSettings)
+
+
+def unregister():
+    del bpy.types.Light.ldrm_flame
+    _unregister()

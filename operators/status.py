@@ -1,0 +1,193 @@
+"""What the panel says about a light's bakes (frames, map size, disk size, time, outdated), and the light's preset
+state (``light.ldrm_status``: which preset and Quake light style were applied, and the Power the style keys
+modulate).
+
+Outdated is decided from the bake itself, not from a stamp: the parameters in the bake folder's
+``manifest.json`` are compared with what a bake would use now (the light's settings and the scene's fps and
+frame range). So a bake made by the command line, on a farm or in another session is judged the same way, and
+the Blender-side bake code needs no hook. Manifests are read once per change of their modification time.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+
+import bpy
+from bpy.props import FloatProperty, IntProperty, StringProperty
+
+from ..ldrm_addon.bake import MANIFEST, load_manifest
+from ..ldrm_addon.errors import LdrmError
+
+# Float properties are float32; a parameter counts as changed beyond this relative difference.
+REL_TOL = 1e-6
+
+
+class LdrmPresetState(bpy.types.PropertyGroup):
+    __annotations__ = {
+        "preset": StringProperty(name="Preset", default="", options={"HIDDEN"},
+                                 description="The last preset applied to this light (set by LDRM)"),
+        "light_style": IntProperty(name="Light Style", default=0, min=0, options={"HIDDEN"},
+                                   description="The Quake light style keyed on this light's Power; 0 is none "
+                                               "(set by LDRM)"),
+        "style_energy": FloatProperty(name="Style Base Power", default=0.0, min=0.0, unit="POWER",
+                                      options={"HIDDEN"},
+                                      description="The Power the light style's keys modulate; 'm' is this "
+                                                  "power (set by LDRM)"),
+    }
+
+
+_cache: dict[str, tuple[int, dict, int]] = {}
+
+
+def _read(folder: str) -> tuple[dict, int, float] | None:
+    """(manifest, bytes on disk, manifest mtime) of a bake folder, or None; cached per manifest mtime."""
+    path = os.path.join(folder, MANIFEST)
+    try:
+        st = os.stat(path)
+    except OSError:
+        _cache.pop(folder, None)
+        return None
+    hit = _cache.get(folder)
+    if hit is None or hit[0] != st.st_mtime_ns:
+        try:
+            manifest = load_manifest(folder)
+        except (LdrmError, OSError, ValueError):
+            return None
+        if manifest is None:
+            return None
+        nbytes = st.st_size
+        for entry in manifest.get("files", []):
+            try:
+                nbytes += os.path.getsize(os.path.join(folder, entry["file"]))
+            except (OSError, KeyError, TypeError):
+                pass
+        hit = (st.st_mtime_ns, manifest, nbytes)
+        _cache[folder] = hit
+    return hit[1], hit[2], st.st_mtime
+
+
+def _differs(a, b) -> bool:
+    if isinstance(a, bool) or isinstance(b, bool) or isinstance(a, str) or isinstance(b, str):
+        return a != b
+    try:
+        a, b = float(a), float(b)
+    except (TypeError, ValueError):
+        return a != b
+    return not math.isclose(a, b, rel_tol=REL_TOL, abs_tol=1e-9)
+
+
+def changed_parameters(now: dict, baked: dict, ignore=()) -> list[str]:
+    """Names of the parameters whose value in ``now`` differs from ``baked`` (float32 rounding aside)."""
+    return [k for k in now if k not in ignore and (k not in baked or _differs(now[k], baked[k]))]
+
+
+def _summary(manifest: dict, nbytes: int, mtime: float, changed: list[str], scene) -> dict:
+    fr = manifest.get("frames", {})
+    first, last = int(fr.get("first", 0)), int(fr.get("last", -1))
+    reasons = list(changed)
+    if scene is not None and (first, last) != (scene.frame_start, scene.frame_end):
+        reasons.append("frame range")
+    return {"first": first, "last": last, "bytes": nbytes, "time": mtime, "outdated": bool(reasons),
+            "reasons": reasons, "parameters": manifest.get("parameters", {})}
+
+
+def ldrm_status(light, scene) -> dict | None:
+    """The light's LDRM bake: ``first``, ``last``, ``size`` (face texels), ``bytes``, ``time`` (epoch s),
+    ``outdated`` and ``reasons`` (changed parameter names); None when nothing is baked where the light bakes."""
+    from .common import bake_folder
+    from .properties import ldrm_params
+
+    try:
+        read = _read(bake_folder(light))
+    except LdrmError:
+        return None
+    if read is None:
+        return None
+    manifest, nbytes, mtime = read
+    baked = manifest.get("parameters", {})
+    try:
+        now = ldrm_params(light, scene).to_dict()
+    except LdrmError:
+        now = {}
+    # Auto Size decides the size at bake time from the camera: only a typed size can make a bake outdated.
+    ignore = ("size",) if light.ldrm.auto_size else ()
+    out = _summary(manifest, nbytes, mtime, changed_parameters(now, baked, ignore), scene)
+    out["size"] = int(baked.get("size", 0))
+    return out
+
+
+def flame_status(light, scene) -> dict | None:
+    """The same for the light's flame bake (``size`` is (width, height) in pixels); None without one."""
+    try:
+        from .flame import flame_folder
+        from .flame_properties import flame_params
+    except ImportError:
+        return None
+    try:
+        read = _read(flame_folder(light))
+    except LdrmError:
+        return None
+    if read is None:
+        return None
+    manifest, nbytes, mtime = read
+    baked = manifest.get("parameters", {})
+    try:
+        now = flame_params(light).to_dict()
+    except LdrmError:
+        now = {}
+    changed = changed_parameters(now, baked)
+    if manifest.get("file_pattern", "").endswith(".png") != (light.ldrm_flame.file_format != "exr"):
+        changed.append("file_format")
+    out = _summary(manifest, nbytes, mtime, changed, scene)
+    out["size"] = (int(baked.get("width", 0)), int(baked.get("height", 0)))
+    return out
+
+
+def _megabytes(n: int) -> str:
+    return f"{n / 2 ** 20:.1f} MB" if n >= 2 ** 20 else f"{n / 1024:.0f} KB"
+
+
+def _when(t: float) -> str:
+    return time.strftime("%Y-%m-%d %H:%M", time.localtime(t))
+
+
+def draw_status(layout, light, scene) -> None:
+    """Status lines for the panel: what is baked, how big, when, and whether it is outdated."""
+    col = layout.column(align=True)
+    st = ldrm_status(light, scene)
+    if st is None:
+        col.label(text="Not baked yet", icon="INFO")
+    else:
+        col.label(text=f"Map: frames {st['first']}-{st['last']}, {st['size']} px faces, "
+                       f"{_megabytes(st['bytes'])}", icon="TEXTURE")
+        col.label(text=f"Baked {_when(st['time'])}")
+        if st["outdated"]:
+            col.label(text="Outdated: " + ", ".join(st["reasons"][:4]).replace("_", " ")
+                           + (" ..." if len(st["reasons"]) > 4 else "") + " changed", icon="ERROR")
+    if hasattr(light, "ldrm_flame") and light.ldrm_flame.enabled:
+        fs = flame_status(light, scene)
+        if fs is not None:
+            col.label(text=f"Flame: frames {fs['first']}-{fs['last']}, {fs['size'][0]}x{fs['size'][1]} px, "
+                           f"{_megabytes(fs['bytes'])}, {_when(fs['time'])}", icon="OUTLINER_OB_FORCE_FIELD")
+            if fs["outdated"]:
+                col.label(text="Flame outdated: " + ", ".join(fs["reasons"][:4]).replace("_", " ") + " changed",
+                          icon="ERROR")
+    s = light.ldrm_status
+    if s.light_style:
+        col.label(text=f"Light style {s.light_style} on Power", icon="LIGHT")
+
+
+classes = (LdrmPresetState,)
+_register, _unregister = bpy.utils.register_classes_factory(classes)
+
+
+def register():
+    _register()
+    bpy.types.Light.ldrm_status = bpy.props.PointerProperty(type=LdrmPresetState)
+
+
+def unregister():
+    del bpy.types.Light.ldrm_status
+    _unregister()
