@@ -117,7 +117,7 @@ def render_settings(scene, res=(480, 270), samples=48):
         scene.world.node_tree.nodes["Background"].inputs["Strength"].default_value = 0.0
 
 
-def torch(name, location, facing, wood, iron, energy=250.0, seed=0):
+def torch(name, location, facing, wood, iron, energy=120.0, seed=0):
     """A wall torch: a tilted wooden handle in an iron bracket, and an LDRM point light at its head."""
     tilt = math.radians(25)
     yaw = math.atan2(facing[1], facing[0])
@@ -135,12 +135,17 @@ def torch(name, location, facing, wood, iron, energy=250.0, seed=0):
     obj.location = head
     bpy.context.scene.collection.objects.link(obj)
     s = light.ldrm
-    s.enabled = True
-    s.size = 64
+    s.enabled = True  # Auto Size (the default) picks the map size from the tolerance and the camera
     s.seed = seed
     s.t_min, s.t_max = 1300.0, 2300.0
     s.jitter_amplitude = 0.025
     s.jitter_speed = 2.5
+    f = light.ldrm_flame
+    f.enabled = True
+    f.seed = seed
+    f.width, f.height = 64, 128
+    f.world_height = 0.35
+    f.couple_intensity = True
     return obj
 
 
@@ -166,8 +171,8 @@ def make_torch_corridor(path):
     box("Crate", (0.6, 0.6, 0.6), (0.6, 1.6, 0.3), crate, rotation=(0, 0, 0.3))
     box("Crate Small", (0.4, 0.4, 0.4), (0.85, 2.3, 0.2), crate, rotation=(0, 0, -0.2))
     cylinder("Barrel", 0.3, 0.8, (-0.8, 2.6, 0.4), crate)
-    torch("Torch", (-width / 2 + 0.08, 1.8, 1.7), (1.0, 0.0), wood, iron, seed=1)
-    torch("Torch Far", (width / 2 - 0.08, 6.0 - 1.2, 1.7), (-1.0, 0.0), wood, iron, energy=200.0, seed=2)
+    torch("Torch", (-width / 2 + 0.08, -1.2, 1.7), (1.0, 0.0), wood, iron, seed=1)
+    torch("Torch Far", (width / 2 - 0.08, 2.4, 1.7), (-1.0, 0.0), wood, iron, energy=110.0, seed=2)
     cam = bpy.data.cameras.new("Camera")
     cam.lens = 20.0
     cam_obj = bpy.data.objects.new("Camera", cam)

@@ -37,6 +37,13 @@ def main(argv=None) -> int:
     if bpy.ops.ldrm.bake(all_lights=True) != {"FINISHED"}:
         print("baking failed", file=sys.stderr)
         return 1
+    flames = [o for o in scene.objects if o.type == "LIGHT" and o.data.type == "POINT"
+              and o.data.ldrm.enabled and o.data.ldrm_flame.enabled]
+    for obj in flames:  # the flame fans, and the light power keyed from each flame
+        bpy.context.view_layer.objects.active = obj
+        if bpy.ops.ldrm.bake_flame() != {"FINISHED"}:
+            print(f"baking the flame of {obj.name} failed", file=sys.stderr)
+            return 1
     t_bake = time.perf_counter() - t0
     bpy.ops.wm.save_mainfile()
 
@@ -51,9 +58,9 @@ def main(argv=None) -> int:
     t1 = time.perf_counter()
     bpy.ops.render.render(write_still=True)
     t_render = time.perf_counter() - t1
-    print(f"baked {scene.frame_end - scene.frame_start + 1} frames of "
-          f"{sum(1 for o in scene.objects if o.type == 'LIGHT' and o.data.ldrm.enabled)} LDRM light(s) in "
-          f"{t_bake:.1f} s; rendered frame {args.frame} in {t_render:.1f} s -> {out}")
+    n = sum(1 for o in scene.objects if o.type == "LIGHT" and o.data.ldrm.enabled)
+    print(f"baked {scene.frame_end - scene.frame_start + 1} frames of {n} LDRM light(s) and {len(flames)} "
+          f"flame(s) in {t_bake:.1f} s; rendered frame {args.frame} in {t_render:.1f} s -> {out}")
     return 0
 
 
