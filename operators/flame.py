@@ -32,11 +32,11 @@ import time
 
 import bpy
 import numpy as np
-from bpy_extras import anim_utils
 
 from ..ldrm_addon.bake import frame_file, load_manifest
 from ..ldrm_addon.errors import BakeIOError, CancelledError, LdrmError, ParameterError
 from ..ldrm_addon.flame import PATTERN_EXR, PATTERN_PNG, flame_frame_bake
+from .anim import channelbag
 from .common import _raw_folder, active_point_light, folder_name, is_point_light, scene_frames
 from .flame_properties import flame_params
 
@@ -365,21 +365,7 @@ def coupled_energy(rest: float, depth: float, power) -> np.ndarray:
 
 
 def _channelbag(light, create: bool):
-    ad = light.animation_data or (light.animation_data_create() if create else None)
-    if ad is None:
-        return None
-    if ad.action is None:
-        if not create:
-            return None
-        ad.action = bpy.data.actions.new(f"{light.name} Action")
-        ad.action[ACTION_TAG] = True
-    if ad.action_slot is None:
-        if not create:
-            return None
-        ad.action_slot = ad.action.slots.new(id_type="LIGHT", name=light.name)
-    if create:
-        return anim_utils.action_ensure_channelbag_for_slot(ad.action, ad.action_slot)
-    return anim_utils.action_get_channelbag_for_slot(ad.action, ad.action_slot)
+    return channelbag(light, create, tag=ACTION_TAG)
 
 
 def _remove_energy_curve(light) -> None:

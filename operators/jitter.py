@@ -11,31 +11,17 @@ import zlib
 
 import bpy
 import numpy as np
-from bpy_extras import anim_utils
 
 from ..ldrm_addon.errors import LdrmError
 from ..ldrm_addon.jitter import shadow_offsets
+from .anim import channelbag
 from .common import active_point_light, is_point_light, scene_frames
 
 DATA_PATH = "delta_location"
 GROUP = "LDRM Dancing Shadows"
 
 
-def _channelbag(obj, create: bool):
-    ad = obj.animation_data or (obj.animation_data_create() if create else None)
-    if ad is None:
-        return None
-    if ad.action is None:
-        if not create:
-            return None
-        ad.action = bpy.data.actions.new(f"{obj.name} Action")
-    if ad.action_slot is None:
-        if not create:
-            return None
-        ad.action_slot = ad.action.slots.new(id_type="OBJECT", name=obj.name)
-    if create:
-        return anim_utils.action_ensure_channelbag_for_slot(ad.action, ad.action_slot)
-    return anim_utils.action_get_channelbag_for_slot(ad.action, ad.action_slot)
+_channelbag = channelbag
 
 
 def remove_jitter(obj) -> None:

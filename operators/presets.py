@@ -16,11 +16,11 @@ from __future__ import annotations
 import bpy
 import numpy as np
 from bpy.props import BoolProperty, EnumProperty
-from bpy_extras import anim_utils
 
 from ..ldrm_addon import presets as engine_presets
 from ..ldrm_addon.errors import LdrmError, ParameterError
 from ..ldrm_addon.presets import PRESETS, quake_style_curve
+from .anim import channelbag
 from .common import active_point_light, is_point_light, scene_frames
 from .jitter import apply_jitter
 
@@ -40,21 +40,7 @@ ADD_ITEMS = _items(("fire", "other"))
 
 # ----- light style keys ----------------------------------------------------------------------------------------
 
-def _channelbag(light, create: bool):
-    ad = light.animation_data or (light.animation_data_create() if create else None)
-    if ad is None:
-        return None
-    if ad.action is None:
-        if not create:
-            return None
-        ad.action = bpy.data.actions.new(f"{light.name} Action")
-    if ad.action_slot is None:
-        if not create:
-            return None
-        ad.action_slot = ad.action.slots.new(id_type="LIGHT", name=light.name)
-    if create:
-        return anim_utils.action_ensure_channelbag_for_slot(ad.action, ad.action_slot)
-    return anim_utils.action_get_channelbag_for_slot(ad.action, ad.action_slot)
+_channelbag = channelbag
 
 
 def style_fcurve(light):

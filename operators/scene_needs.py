@@ -27,7 +27,6 @@ def pixel_angle(scene, light_obj, grid=GRID) -> float | None:
     depsgraph = bpy.context.evaluated_depsgraph_get()
     r = scene.render
     res_x = max(1, int(r.resolution_x * r.resolution_percentage / 100))
-    res_y = max(1, int(r.resolution_y * r.resolution_percentage / 100))
     frame = [cam.matrix_world @ v for v in cam.data.view_frame(scene=scene)]  # tr, br, bl, tl
     origin = cam.matrix_world.translation
     pano = cam.data.type != "PERSP"
