@@ -94,7 +94,7 @@ def _cmd_bake_scene(args) -> int:
 
 def _cmd_report(args) -> int:
     from . import report
-    report.run(args.out, quick=args.quick)
+    report.run(args.out, quick=args.quick, render=args.render)
     return 0
 
 
@@ -150,6 +150,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", default="out/report", metavar="DIR", help="where the CSV, Markdown and PNG go "
                                                                       "(default out/report)")
     r.add_argument("--quick", action="store_true", help="fewer sizes and samples (seconds instead of minutes)")
+    r.add_argument("--render", action="store_true", help="also measure the error on a rendered wall (tiny Cycles "
+                                                         "renders; needs the bpy module)")
     r.set_defaults(func=_cmd_report)
     q = sub.add_parser("bake-flame", help="bake a flame sprite sequence (RGBA EXR or PNG per frame + manifest)",
                        description="Bake a flame sprite sequence, the paper's lattice fire (classic) or a "

@@ -3,9 +3,9 @@
 For LDRM cube sizes (16 to 1024) x octave counts, the bake time per frame (compute and file writing) and the
 lookup error against the continuous LDRM function (:func:`ldrm_addon.autosize.measure_error`: random directions,
 the renderer's face selection and bilinear filtering, max and RMS relative to the radiance range). Printed as a
-table, written as CSV and Markdown, and plotted to a PNG (time per frame against max error, log-log). The flame
-lattice part (``report_flame``) measures lattice size against time and against error relative to a fine
-reference.
+table, written as CSV and Markdown, and plotted to a PNG (time per frame against max error, log-log). With
+``render``, a subset is also measured at the rendered-wall level: tiny Cycles renders against a high-resolution
+reference (``benchmarks/report_render.py``, which needs the bpy module).
 
 This module is a report: the engine never imports it.
 """
@@ -145,7 +145,22 @@ LDRM_COLUMNS = [("octaves", "octaves", "d"), ("size", "face size", "d"), ("compu
                 ("max_error", "max error", ".2e"), ("rms_error", "RMS error", ".2e")]
 
 
-def run(out: str | os.PathLike, quick: bool = False, include_flame: bool = True, stream=None) -> dict:
+def render_subset(out: Path, quick: bool) -> int:
+    """The rendered-wall error (needs the bpy module): benchmarks/report_render.py in a child process."""
+    import subprocess
+    import sys
+
+    script = Path(__file__).resolve().parent.parent / "benchmarks" / "report_render.py"
+    if not script.is_file():
+        print(f"skipping the rendered-wall error: {script} is not here (it ships with the repository)")
+        return 0
+    sizes = "16,32,64" if quick else "16,32,64,128,256"
+    return subprocess.call([sys.executable, str(script), "--out", str(out), "--sizes", sizes,
+                            "--reference", "256" if quick else "512"])
+
+
+def run(out: str | os.PathLike, quick: bool = False, include_flame: bool = True, stream=None,
+        render: bool = False) -> dict:
     import sys
 
     stream = stream or sys.stdout
@@ -172,5 +187,7 @@ def run(out: str | os.PathLike, quick: bool = False, include_flame: bool = True,
             print("Flame lattice: size against time and error\n", file=stream)
             print(fmd, file=stream)
             result["flame"] = frows
+    if render:
+        result["render_status"] = render_subset(out, quick)
     print(f"written to {out} in {time.perf_counter() - t0:.0f} s", file=stream)
     return result

@@ -53,3 +53,20 @@ def test_typing_a_size_turns_auto_off(ldrm, tmp_path):
     assert bpy.ops.ldrm.bake() == {"FINISHED"}
     m = _manifest(tmp_path, obj)
     assert m["parameters"]["size"] == 24 and "auto_size" not in m
+
+
+def test_rendered_wall_error_falls_with_the_map_size(tmp_path):
+    """The report's render subset: tiny Cycles renders of a wall against a finer reference; the wall error
+    falls about 4x per doubling of the face size, like the lookup error."""
+    import csv
+    import os
+    import subprocess
+    import sys
+
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    r = subprocess.run([sys.executable, os.path.join(root, "benchmarks", "report_render.py"), "--out",
+                        str(tmp_path), "--sizes", "16,32", "--reference", "128"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-2000:]
+    rows = list(csv.DictReader(open(tmp_path / "ldrm_render_error.csv")))
+    e16, e32 = (float(row["mean_error"]) for row in rows)
+    assert 2.5 < e16 / e32 < 6.0 and e32 < 1e-2, (e16, e32)
