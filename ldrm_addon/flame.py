@@ -31,7 +31,6 @@ frames, is spread over the K blended frames.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import os
 from dataclasses import dataclass, field
@@ -42,6 +41,7 @@ from numpy.typing import NDArray
 
 from . import lbm as _lbm
 from . import validate
+from .params import ParamsMixin
 from .bake import FrameBake, Progress
 from .blackbody import LUMINANCE_REC709, BlackbodyTable
 from .errors import ParameterError
@@ -83,7 +83,7 @@ def _p(default, help: str, lo=None, hi=None, soft=None, unit: str = "", lo_open:
 
 
 @dataclass(frozen=True)
-class FlameParams:
+class FlameParams(ParamsMixin):
     """Everything that decides a flame sprite bake's pixels (paper section 5.6).
 
     Lengths are in pixels of the output image (one lattice cell per pixel); ``models`` in a field's metadata
@@ -150,20 +150,10 @@ class FlameParams:
                          "edge leave the image instead of piling up or draining at it (the LBM model uses at "
                          "least 16)", 0, 4096, (0, 64), "px")
 
+    _kind = "flame"
+
     def __post_init__(self):
-        for f in dataclasses.fields(self):
-            v = getattr(self, f.name)
-            md = f.metadata
-            if f.type in ("bool", bool):
-                if not isinstance(v, bool):
-                    raise ParameterError(f"{f.name} must be true or false, got {v!r}")
-            elif f.type in ("str", str):
-                if v not in md["choices"]:
-                    raise ParameterError(f"{f.name} must be one of {', '.join(md['choices'])}, got {v!r}")
-            elif f.type in ("int", int):
-                validate.integer(f.name, v, md["min"], md["max"])
-            else:
-                validate.finite(f.name, v, md["min"], md["max"], lo_open=md.get("lo_open", False))
+        self._validate_fields()
         if self.t_min > self.t_max:
             raise ParameterError(f"t_min ({self.t_min:g} K) is above t_max ({self.t_max:g} K); swap them")
         if self.loop_blend >= self.loop_frames:
@@ -172,17 +162,6 @@ class FlameParams:
         if self.radius > max(self.width, self.height):
             raise ParameterError(f"radius ({self.radius:g} px) is larger than the image ({self.width} x "
                                  f"{self.height}); lower it")
-
-    def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "FlameParams":
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(d) - names)
-        if unknown:
-            raise ParameterError(f"unknown flame parameter(s): {', '.join(unknown)}")
-        return cls(**d)
 
     @property
     def frame_steps(self) -> int:

@@ -18,8 +18,40 @@ def _p(default, help: str, lo=None, hi=None, soft=None, unit: str = "", lo_open:
                                             "unit": unit, "lo_open": lo_open})
 
 
+class ParamsMixin:
+    """What every parameter dataclass shares: per-field validation from the metadata, and plain-dict round trips."""
+
+    _kind = "parameter"
+
+    def _validate_fields(self) -> None:
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            md = f.metadata
+            if f.type in ("bool", bool):
+                if not isinstance(v, bool):
+                    raise ParameterError(f"{f.name} must be true or false, got {v!r}")
+            elif f.type in ("str", str):
+                if v not in md["choices"]:
+                    raise ParameterError(f"{f.name} must be one of {', '.join(md['choices'])}, got {v!r}")
+            elif f.type in ("int", int):
+                validate.integer(f.name, v, md["min"], md["max"])
+            else:
+                validate.finite(f.name, v, md["min"], md["max"], lo_open=md.get("lo_open", False))
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict):
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - names)
+        if unknown:
+            raise ParameterError(f"unknown {cls._kind} parameter(s): {', '.join(unknown)}")
+        return cls(**d)
+
+
 @dataclass(frozen=True)
-class LdrmParams:
+class LdrmParams(ParamsMixin):
     """Everything that decides an LDRM bake's pixels (paper sections 4 and 5.2)."""
 
     size: int = _p(64, "Cube face size in texels. Larger maps keep finer flicker detail on nearby walls and "
@@ -59,32 +91,14 @@ class LdrmParams:
     fps: float = _p(24.0, "Frames per second; frame N is sampled at time N / fps", 0.0, 1.0e4, (1.0, 120.0),
                     "1/s", lo_open=True)
 
+    _kind = "LDRM"
+
     def __post_init__(self):
-        for f in dataclasses.fields(self):
-            v = getattr(self, f.name)
-            md = f.metadata
-            if f.type in ("bool", bool):
-                if not isinstance(v, bool):
-                    raise ParameterError(f"{f.name} must be true or false, got {v!r}")
-            elif f.type in ("int", int):
-                validate.integer(f.name, v, md["min"], md["max"])
-            else:
-                validate.finite(f.name, v, md["min"], md["max"], lo_open=md.get("lo_open", False))
+        self._validate_fields()
         if self.border > self.size:
             raise ParameterError(f"border ({self.border}) cannot exceed size ({self.size}); lower the border")
         if self.t_min > self.t_max:
             raise ParameterError(f"t_min ({self.t_min:g} K) is above t_max ({self.t_max:g} K); swap them")
-
-    def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "LdrmParams":
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(d) - names)
-        if unknown:
-            raise ParameterError(f"unknown LDRM parameter(s): {', '.join(unknown)}")
-        return cls(**d)
 
 
 def field_info(cls) -> list[tuple[str, type, object, dict]]:
