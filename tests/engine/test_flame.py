@@ -2,6 +2,7 @@
 demo-scene arithmetic, the edges (no heat sinks), sequences (warm-up, reproducibility, chunks, the loop seam),
 colour and alpha conventions of the files, the manifest, parameter checks and the command line."""
 
+import dataclasses
 import hashlib
 import json
 import subprocess
@@ -393,7 +394,7 @@ def test_params_round_trip_and_document_themselves():
     assert FlameParams.from_dict(p.to_dict()) == p
     with pytest.raises(ParameterError, match="unknown flame parameter"):
         FlameParams.from_dict({"colour": 1})
-    for f in flame.dataclasses.fields(FlameParams):
+    for f in dataclasses.fields(FlameParams):
         assert f.metadata["help"] and f.metadata["models"]
 
 
