@@ -18,8 +18,8 @@ Sections (each prints a table; the cost tables are also plotted to one PNG, draw
   LDRM, both divided by a plain point light's render, against the noise frequency; with the fit's correlation
   over the whole sphere for 64, 128 and 256 spots.
 
-Run on a quiet machine: other processes on the same cores move single timings by 10-20 %, which the interleaved
-medians only partly absorb.
+Times are CPU seconds of the render (all threads), not wall time: on a shared machine wall time swung 7-20 s for
+one render while CPU time stayed within 10 %. Ratios are still noisy to about +-0.1.
 """
 
 import argparse
@@ -138,9 +138,11 @@ def show_only(scene, variants, name):
 
 
 def render_time() -> float:
-    t = time.perf_counter()
+    """CPU seconds of one render, all threads (EEVEE's software GL included). On a shared machine wall time
+    swung 7-20 s for the same render while CPU time stayed within 10 %."""
+    t = time.process_time()
     bpy.ops.render.render(write_still=False)
-    return time.perf_counter() - t
+    return time.process_time() - t
 
 
 def timed_rounds(scene, variants, names, rounds, setup=None) -> dict:
@@ -175,11 +177,15 @@ def section_cost(args, tmp):
     cyc, eev = {}, {}
     for n in counts:
         scene = base_scene("CYCLES", 32)
+        # 8 lights x 256 spots overflow the default 512 MB shadow pool (2236 / 2048 pages): give every variant room
+        scene.eevee.shadow_pool_size = "1024"
         vs = [add_variant(scene, "plain", n)]
         vs += [add_variant(scene, f"map {s}", n, map_file=maps[s]) for s in maps]
         spot_counts = (64, 128, 256) if not args.quick else (128,)
         vs += [add_variant(scene, f"spots {c}", n, spots=c, bake_dir=tmp) for c in spot_counts]
-        names = ["plain"] + [f"map {s}" for s in maps] + [f"spots {c}" for c in spot_counts]
+        # Cycles ignores the spots: one cluster variant shows it (the others are the same LDRM lights)
+        names = ["plain"] + [f"map {s}" for s in maps] + ["spots 128" if 128 in spot_counts else
+                                                          f"spots {spot_counts[0]}"]
         t = timed_rounds(scene, vs, names, args.rounds)
         cyc[n] = {k: t[k] / t["plain"] for k in names} | {"plain_s": t["plain"]}
         scene.render.engine = "BLENDER_EEVEE"
@@ -187,12 +193,12 @@ def section_cost(args, tmp):
         enames = ["plain"] + [f"spots {c}" for c in spot_counts]
         t = timed_rounds(scene, vs, enames, max(2, args.rounds - 1))
         eev[n] = {k: t[k] / t["plain"] for k in enames} | {"plain_s": t["plain"]}
-        print(f"  {n} light(s): Cycles plain {cyc[n]['plain_s']:.2f} s, EEVEE plain {eev[n]['plain_s']:.2f} s",
+        print(f"  {n} light(s): Cycles plain {cyc[n]['plain_s']:.2f} s, EEVEE plain {eev[n]['plain_s']:.2f} s CPU",
               flush=True)
-    print("\nCycles render time / plain point lights (160 x 120, 32 samples, 4 bounces); 'spots N' = LDRM light "
-          "with a map of 64 and an EEVEE cluster of N spots")
+    print("\nCycles render CPU time / plain point lights (160 x 120, 32 samples, 4 bounces); 'spots N' = LDRM "
+          "light with a map of 64 and an EEVEE cluster of N spots")
     _table(cyc, counts)
-    print("\nEEVEE render time / plain point lights (160 x 120, 16 samples)")
+    print("\nEEVEE render CPU time / plain point lights (160 x 120, 16 samples)")
     _table(eev, counts)
     return cyc, eev
 
@@ -225,7 +231,7 @@ def section_samples(args, tmp):
         rows[n] = (tc["plain"], tc["map 64"] / tc["plain"], te["plain"], te["spots 128"] / te["plain"],
                    f"{taa}x{rays}/{steps}")
         print(f"  {n} samples done", flush=True)
-    print("\nShadow samples (one light, radius 0.1 m): seconds for a plain light and LDRM / plain")
+    print("\nShadow samples (one light, radius 0.1 m): CPU seconds for a plain light and LDRM / plain")
     print(f"{'samples':>7} {'Cycles s':>9} {'Cycles x':>9} {'EEVEE s':>8} {'EEVEE x':>8}  EEVEE taa x rays/steps")
     for n, r in rows.items():
         print(f"{n:>7} {r[0]:>9.2f} {r[1]:>9.3f} {r[2]:>8.2f} {r[3]:>8.3f}  {r[4]}")
@@ -248,7 +254,7 @@ def section_aa(args, tmp):
             render_time()
             t[label] = statistics.median(render_time() for _ in range(max(2, args.rounds)))
         out[engine] = t
-    print("\nAnti-aliasing (pixel filter 1.5 px on, 0.01 px off; 33 shadow samples): seconds")
+    print("\nAnti-aliasing (pixel filter 1.5 px on, 0.01 px off; 33 shadow samples): CPU seconds")
     for e, t in out.items():
         print(f"  {e:>14}: on {t['on']:.2f}  off {t['off']:.2f}  on/off {t['on'] / t['off']:.3f}")
     return out

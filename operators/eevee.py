@@ -25,6 +25,7 @@ import os
 import re
 
 import bpy
+import mathutils
 import numpy as np
 from bpy.props import BoolProperty
 from bpy_extras import anim_utils
@@ -96,13 +97,17 @@ def frame_files(light, scene) -> tuple[CubeLayout, list[tuple[int, str]]]:
 
 # ----- the fit -----------------------------------------------------------------------------------------------
 
-def _animated(idblock, path: str, index: int, frame: int, default: float) -> float:
-    """``idblock.<path>[index]`` at ``frame``: its F-curve if it is animated, else ``default``."""
+def _fcurve(idblock, path: str, index: int):
     ad = idblock.animation_data
     if ad is None or ad.action is None or ad.action_slot is None:
-        return default
+        return None
     cb = anim_utils.action_get_channelbag_for_slot(ad.action, ad.action_slot)
-    fc = cb.fcurves.find(path, index=index) if cb is not None else None
+    return cb.fcurves.find(path, index=index) if cb is not None else None
+
+
+def _animated(idblock, path: str, index: int, frame: int, default: float) -> float:
+    """``idblock.<path>[index]`` at ``frame``: its F-curve if it is animated, else ``default``."""
+    fc = _fcurve(idblock, path, index)
     return float(fc.evaluate(frame)) if fc is not None else default
 
 
@@ -168,7 +173,8 @@ def _influence_radius(light, scene) -> float:
     spot is weaker and would be cut off sooner, so spots get this as their custom distance."""
     if light.use_custom_distance:
         return light.cutoff_distance
-    power = max(light.color) * abs(light.energy / 100.0) * max(light.ldrm.eevee_saved_factors[:2])
+    power = max(light.color) * abs(light.energy * 2.0 ** light.exposure / 100.0) * max(
+        light.ldrm.eevee_saved_factors[:2])
     return float(np.sqrt(power / max(scene.eevee.light_threshold, 1e-16)))
 
 
@@ -242,7 +248,6 @@ def enable(obj, scene, count: int | None = None, progress=None) -> dict:
     rgb = weights * colour[:, None, :] * (energy * s.strength)[:, None, None]
     action = bpy.data.actions.new(f"{ACTION_PREFIX} {light.name}")
     cutoff = _influence_radius(light, scene)
-    import mathutils
 
     datas = []
     for k in range(count):
@@ -273,7 +278,24 @@ def enable(obj, scene, count: int | None = None, progress=None) -> dict:
     if not action.slots:
         bpy.data.actions.remove(action)
     s.eevee_solved = (light.energy, *light.color, s.strength)
+    on_ldrm_toggled(light)  # an unticked LDRM light keeps its cluster hidden
     return {"spots": count, "objects": len(_users(light)), "frames": len(frames)}
+
+
+# EEVEE's shadow pool holds 4 pages per MB (measured: 2048 pages at the default 512 MB); a shadowed spot takes about
+# one page and more when it is close to the camera (2048 spots needed 2236 pages and overflowed).
+PAGES_PER_MB = 4
+
+
+def shadow_pool_warning(scene) -> str | None:
+    """A message when the scene's shadowed lights may not fit EEVEE's shadow pool (missing shadows), else None."""
+    n = sum(1 for o in scene.objects if o.type == "LIGHT" and o.data.use_shadow and not o.hide_render)
+    pages = int(scene.eevee.shadow_pool_size) * PAGES_PER_MB
+    if n > 0.75 * pages:
+        return (f"{n} shadowed lights may overflow EEVEE's shadow pool ({pages} pages at "
+                f"{scene.eevee.shadow_pool_size} MB): raise Render Properties > Shadows > Pool Size, or use "
+                f"fewer EEVEE spots")
+    return None
 
 
 def disable(light) -> bool:
@@ -299,7 +321,11 @@ def is_stale(light) -> bool:
     if not s.eevee_active:
         return False
     now = (light.energy, *light.color, s.strength)
-    return any(abs(a - b) > 1e-6 * max(1.0, abs(a)) for a, b in zip(now, s.eevee_solved))
+    # animated energy and colour are followed frame by frame by the keys, so only static values can go stale
+    animated = [_fcurve(light, "energy", 0) is not None] + [_fcurve(light, "color", c) is not None
+                                                            for c in range(3)] + [False]
+    return any(abs(a - b) > 1e-6 * max(1.0, abs(a))
+               for a, b, anim in zip(now, s.eevee_solved, animated) if not anim)
 
 
 def on_ldrm_toggled(light) -> None:
@@ -366,6 +392,9 @@ class LDRM_OT_eevee_enable(bpy.types.Operator):
             wm.progress_end()
         self.report({"INFO"}, "; ".join(f"{n}: {i['spots']} spots x {i['objects']} object(s), {i['frames']} "
                                         f"frame(s)" for n, i in infos))
+        warning = shadow_pool_warning(scene)
+        if warning:
+            self.report({"WARNING"}, warning)
         return {"FINISHED"}
 
 

@@ -1,6 +1,5 @@
 """``ldrm.paper_settings``: the paper's shadow and sample parameters mapped onto Cycles and EEVEE settings."""
 
-import math
 import os
 import re
 
