@@ -14,9 +14,9 @@ Sections (each prints a table; the cost tables are also plotted to one PNG, draw
   right), LDRM against plain in both engines.
 * aa: anti-aliasing on against off at 33 samples (Figure 14, left).
 * shadowmap: EEVEE's hard shadow edge width and time against the shadow-map size mapping (256, 512, 1024).
-* fidelity: correlation of the EEVEE room render (cluster of 128 spots) with the Cycles render of the same
-  LDRM, both divided by a plain point light's render, against the noise frequency; with the fit's correlation
-  over the whole sphere for 64, 128 and 256 spots.
+* fidelity: correlation of the EEVEE room render (clusters of 64, 128 and 256 spots) with the Cycles render of
+  the same LDRM, both divided by a plain point light's render in the same engine, against the noise frequency;
+  with the fit's own correlation over the whole sphere.
 
 Times are CPU seconds of the render (all threads), not wall time: on a shared machine wall time swung 7-20 s for
 one render while CPU time stayed within 10 %. Ratios are still noisy to about +-0.1.
@@ -372,22 +372,27 @@ def section_fidelity(args, tmp):
     # EEVEE leaves a few pixels black along the room's edges (0.2 % at 64 x 64, shadow-map acne): not a pattern
     lit = (c_plain > 0.05 * c_plain.max()) & (e_plain > 0.05 * e_plain.max())
     rows = {}
+    counts = (64, 128, 256)
     for f in freqs:
         la.ldrm.frequency = f
         la.ldrm.directory = os.path.join(tmp, f"fid{f}")
         assert bpy.ops.ldrm.bake() == {"FINISHED"}
-        assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
         c = shot(f"c{f}", "CYCLES")[lit] / c_plain[lit]
-        e = shot(f"e{f}", "BLENDER_EEVEE")[lit] / e_plain[lit]
-        rows[f] = (float(np.corrcoef(c, e)[0, 1]), float(e.mean() / c.mean()), float(c.std()))
+        rows[f] = {"sd": float(c.std())}
+        for n in counts:
+            la.ldrm.eevee_spots = n
+            assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
+            e = shot(f"e{f}_{n}", "BLENDER_EEVEE")[lit] / e_plain[lit]
+            rows[f][n] = (float(np.corrcoef(c, e)[0, 1]), float(e.mean() / c.mean()))
         bpy.ops.ldrm.eevee_disable()
-    print("\nFidelity: EEVEE cluster (128 spots) vs Cycles LDRM, room walls normalised by a plain light "
-          "(64 x 64); fit correlation over the sphere for 64 / 128 / 256 spots")
-    print(f"{'frequency':>9} {'room corr':>10} {'mean E/C':>9} {'pattern sd':>11} {'sphere 64':>10} "
-          f"{'sphere 128':>11} {'sphere 256':>11}")
-    for f, (r, m, sd) in rows.items():
-        print(f"{f:>9.2f} {r:>10.3f} {m:>9.3f} {sd:>11.3f} {sphere[64][f]:>10.3f} {sphere[128][f]:>11.3f} "
-              f"{sphere[256][f]:>11.3f}")
+    print("\nFidelity: EEVEE cluster vs Cycles LDRM, room walls normalised by a plain light in each engine "
+          "(64 x 64): room correlation (mean EEVEE / Cycles) for 64 / 128 / 256 spots; the fit's own "
+          "correlation over the sphere")
+    print(f"{'frequency':>9} {'pattern sd':>10} " + " ".join(f"{'room ' + str(n):>15}" for n in counts) + " "
+          + " ".join(f"{'sphere ' + str(n):>10}" for n in counts))
+    for f, r in rows.items():
+        print(f"{f:>9.2f} {r['sd']:>10.3f} " + " ".join(f"{r[n][0]:>7.3f} ({r[n][1]:.3f})" for n in counts)
+              + " " + " ".join(f"{sphere[n][f]:>10.3f}" for n in counts))
     return rows, sphere
 
 
