@@ -49,14 +49,19 @@ def _owned(light: bpy.types.Light, attr: str):
     return None if shared else value
 
 
-def ensure_image(light: bpy.types.Light, filepath: str, sequence: bool) -> bpy.types.Image:
-    """Get or create the light's map image, pointing at ``filepath`` (stored '//'-relative when possible)."""
-    path = filepath
+def blend_relative(filepath: str) -> str:
+    """``filepath`` as a '//' path relative to the saved .blend when possible (it then moves with the project)."""
     if bpy.data.filepath:
         try:
-            path = bpy.path.relpath(filepath)
+            return bpy.path.relpath(filepath)
         except ValueError:  # another drive on Windows
-            path = filepath
+            pass
+    return filepath
+
+
+def ensure_image(light: bpy.types.Light, filepath: str, sequence: bool) -> bpy.types.Image:
+    """Get or create the light's map image, pointing at ``filepath`` (stored '//'-relative when possible)."""
+    path = blend_relative(filepath)
     img = _owned(light, "image")
     if img is None:
         img = bpy.data.images.load(filepath, check_existing=False)

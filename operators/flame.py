@@ -36,6 +36,7 @@ import numpy as np
 from ..ldrm_addon.bake import frame_file, load_manifest
 from ..ldrm_addon.errors import BakeIOError, CancelledError, LdrmError, ParameterError
 from ..ldrm_addon.flame import PATTERN_EXR, PATTERN_PNG, flame_frame_bake
+from ..node_groups import light_tree
 from .anim import channelbag
 from .common import _raw_folder, active_point_light, folder_name, is_point_light, scene_frames
 from .flame_properties import flame_params
@@ -118,12 +119,7 @@ def _owned(light, attr: str):
 
 def ensure_image(light, first_file: str, file_format: str) -> bpy.types.Image:
     """Get or create the light's flame sequence image, pointing at ``first_file``."""
-    path = first_file
-    if bpy.data.filepath:
-        try:
-            path = bpy.path.relpath(first_file)
-        except ValueError:  # another drive on Windows
-            path = first_file
+    path = light_tree.blend_relative(first_file)
     img = _owned(light, "image")
     if img is None:
         img = bpy.data.images.load(first_file, check_existing=False)
