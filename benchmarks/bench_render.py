@@ -106,7 +106,8 @@ def _positions(n):
 
 
 def add_variant(scene, name, n, radius=0.0, map_file=None, spots=0, bake_dir=None):
-    """A collection of ``n`` lights: plain, projecting ``map_file`` or an LDRM with an EEVEE cluster."""
+    """A collection of ``n`` lights: plain, projecting ``map_file`` (baked into ``bake_dir`` if not given), and
+    with an EEVEE cluster of ``spots`` fitted to it."""
     coll = bpy.data.collections.new(name)
     scene.collection.children.link(coll)
     objs = []
@@ -121,12 +122,13 @@ def add_variant(scene, name, n, radius=0.0, map_file=None, spots=0, bake_dir=Non
             bpy.context.view_layer.objects.active = ob
             assert bpy.ops.ldrm.attach(filepath=map_file, mode="SINGLE") == {"FINISHED"}
         if spots:
-            la.ldrm.enabled = True
-            la.ldrm.seed = k
-            la.ldrm.directory = os.path.join(bake_dir, f"{name}_{k}")
+            if not map_file:
+                la.ldrm.seed = k
+                la.ldrm.directory = os.path.join(bake_dir, f"{name}_{k}")
+                bpy.context.view_layer.objects.active = ob
+                assert bpy.ops.ldrm.bake() == {"FINISHED"}
             la.ldrm.eevee_spots = spots
             bpy.context.view_layer.objects.active = ob
-            assert bpy.ops.ldrm.bake() == {"FINISHED"}
             assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
     return {"name": name, "collections": [coll] + ([o.data.ldrm.eevee_collection for o in objs] if spots else [])}
 
@@ -182,7 +184,7 @@ def section_cost(args, tmp):
         vs = [add_variant(scene, "plain", n)]
         vs += [add_variant(scene, f"map {s}", n, map_file=maps[s]) for s in maps]
         spot_counts = (64, 128, 256) if not args.quick else (128,)
-        vs += [add_variant(scene, f"spots {c}", n, spots=c, bake_dir=tmp) for c in spot_counts]
+        vs += [add_variant(scene, f"spots {c}", n, spots=c, map_file=maps[64]) for c in spot_counts]
         # Cycles ignores the spots: one cluster variant shows it (the others are the same LDRM lights)
         names = ["plain"] + [f"map {s}" for s in maps] + ["spots 128" if 128 in spot_counts else
                                                           f"spots {spot_counts[0]}"]
@@ -217,7 +219,7 @@ def section_samples(args, tmp):
     map64 = bake_map(64, tmp)
     scene = base_scene("CYCLES", 32)
     vs = [add_variant(scene, "plain", 1, radius=0.1), add_variant(scene, "map 64", 1, radius=0.1, map_file=map64),
-          add_variant(scene, "spots 128", 1, radius=0.1, spots=128, bake_dir=tmp)]
+          add_variant(scene, "spots 128", 1, radius=0.1, spots=128, map_file=map64)]
     levels = (1, 9, 33, 129, 257) if not args.quick else (1, 33)
     rows = {}
     for n in levels:

@@ -289,7 +289,10 @@ PAGES_PER_MB = 4
 
 def shadow_pool_warning(scene) -> str | None:
     """A message when the scene's shadowed lights may not fit EEVEE's shadow pool (missing shadows), else None."""
-    n = sum(1 for o in scene.objects if o.type == "LIGHT" and o.data.use_shadow and not o.hide_render)
+    def rendered(o):
+        return not o.hide_render and any(not getattr(c, "hide_render", False) for c in o.users_collection)
+
+    n = sum(1 for o in scene.objects if o.type == "LIGHT" and o.data.use_shadow and rendered(o))
     pages = int(scene.eevee.shadow_pool_size) * PAGES_PER_MB
     if n > 0.75 * pages:
         return (f"{n} shadowed lights may overflow EEVEE's shadow pool ({pages} pages at "

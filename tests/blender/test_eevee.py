@@ -280,3 +280,15 @@ def test_real_shadows_and_a_second_white_light_stays_white(ldrm, tmp_path):
     print(f"LDRM light behind the wall: {leak:.2e} of its own side; white side mean {lum_r.mean():.3f}")
     assert leak < LEAK_MAX
     assert left[..., 0].mean() > 1.2 * left[..., 2].mean()        # and the LDRM side is fire-coloured
+
+
+def test_a_cluster_too_big_for_the_shadow_pool_is_flagged(ldrm, tmp_path):
+    # Measured: 2048 shadowed spots overflowed the default 512 MB pool (2236 / 2048 pages, missing shadows).
+    scene, obj = _baked_light(tmp_path, frames=(1, 1))
+    obj.data.ldrm.eevee_spots = 64
+    ldrm.operators.eevee.enable(obj, scene)
+    assert ldrm.operators.eevee.shadow_pool_warning(scene) is None
+    scene.eevee.shadow_pool_size = "16"  # 64 pages
+    assert "Pool Size" in ldrm.operators.eevee.shadow_pool_warning(scene)
+    obj.data.ldrm.eevee_collection.hide_render = True  # hidden spots take no pages
+    assert ldrm.operators.eevee.shadow_pool_warning(scene) is None
