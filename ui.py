@@ -6,6 +6,15 @@ from .ldrm_addon.params import LdrmParams, field_info
 from .ldrm_addon.presets import PRESETS
 
 
+def _wrapped(layout, text: str, width: int = 60) -> None:
+    """``text`` as labels of at most ``width`` characters (a panel label does not wrap)."""
+    import textwrap
+
+    col = layout.column(align=True)
+    for k, line in enumerate(textwrap.wrap(text, width)):
+        col.label(text=line, icon="INFO" if k == 0 else "BLANK1")
+
+
 class DATA_PT_ldrm(bpy.types.Panel):
     bl_label = "LDRM Fire Light"
     bl_space_type = "PROPERTIES"
@@ -30,7 +39,17 @@ class DATA_PT_ldrm(bpy.types.Panel):
                                   text=f"Preset: {preset.label}" if preset else "Apply Preset")
         col = layout.column()
         for name, *_ in field_info(LdrmParams):
-            if name != "fps":
+            if name == "size":
+                col.prop(s, "auto_size")
+                sub = col.column()
+                sub.active = s.auto_size
+                sub.prop(s, "tolerance")
+                sub = col.column()
+                sub.active = not s.auto_size
+                sub.prop(s, name)
+                if s.auto_size and s.auto_size_info:
+                    _wrapped(col, "Auto Size: " + s.auto_size_info)
+            elif name != "fps":
                 col.prop(s, name)
         col.prop(s, "strength")
         col.prop(s, "directory")
@@ -97,6 +116,9 @@ class DATA_PT_ldrm_flame(bpy.types.Panel):
         col = layout.column()
         for name in ("model", "width", "height", "seed"):
             col.prop(s, name)
+        col.prop(s, "auto_size")
+        if s.auto_size and s.auto_size_info:
+            _wrapped(col, "Auto Size: " + s.auto_size_info)
         col.separator()
         for name in ("planes", "world_height", "offset", "strength", "cast_shadow"):
             col.prop(s, name)

@@ -589,10 +589,11 @@ def flame_manifest(params: FlameParams, file_format: str = "exr") -> dict:
 
 def flame_frame_bake(params: FlameParams, out_dir: str | os.PathLike, first: int, last: int,
                      file_format: str = "exr", pattern: str | None = None, only: tuple[int, int] | None = None,
-                     resume: bool = True) -> FrameBake:
+                     resume: bool = True, auto_size: dict | None = None) -> FrameBake:
     """A :class:`~.bake.FrameBake` of flame frames ``first..last`` (``step()`` per frame for progress and
     cancelling, then ``commit()``; or ``run()``). Frames are computed from the start of the sequence whatever
-    ``first`` or ``only`` is, so any chunk gives the same bytes as a full bake."""
+    ``first`` or ``only`` is, so any chunk gives the same bytes as a full bake. ``auto_size``: how the lattice
+    was chosen (:func:`ldrm_addon.flame_size.choose_height`), for the manifest."""
     if file_format not in FILE_FORMATS:
         raise ParameterError(f"file format must be one of {', '.join(FILE_FORMATS)}, got {file_format!r}")
     pattern = pattern or (PATTERN_EXR if file_format == "exr" else PATTERN_PNG)
@@ -610,7 +611,10 @@ def flame_frame_bake(params: FlameParams, out_dir: str | os.PathLike, first: int
 
     bits = {"exr": "half", "png8": "uint8", "png16": "uint16"}[file_format]
     options = {} if file_format == "exr" else {"straight_alpha": True, "colorspace": "sRGB"}
-    return FrameBake(out_dir, first, last, pattern, compute, flame_manifest(params, file_format),
+    manifest = flame_manifest(params, file_format)
+    if auto_size is not None:
+        manifest["auto_size"] = auto_size
+    return FrameBake(out_dir, first, last, pattern, compute, manifest,
                      bits=bits, only=only, resume=resume, write_options=options)
 
 

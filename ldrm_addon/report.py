@@ -5,7 +5,9 @@ lookup error against the continuous LDRM function (:func:`ldrm_addon.autosize.me
 the renderer's face selection and bilinear filtering, max and RMS relative to the radiance range). Printed as a
 table, written as CSV and Markdown, and plotted to a PNG (time per frame against max error, log-log). With
 ``render``, a subset is also measured at the rendered-wall level: tiny Cycles renders against a high-resolution
-reference (``benchmarks/report_render.py``, which needs the bpy module).
+reference (``benchmarks/report_render.py``, which needs the bpy module). The flame part
+(:mod:`.flame_report`): lattice size against time per frame and against the error of the flame's shape and
+flicker relative to a high-resolution lattice, also as table, CSV, Markdown and plot.
 
 This module is a report: the engine never imports it.
 """
@@ -177,16 +179,23 @@ def run(out: str | os.PathLike, quick: bool = False, include_flame: bool = True,
                        "LDRM: time per frame against max lookup error (labels: face size)", hline=1e-3)
     result = {"ldrm": rows, "plot": str(plot)}
     if include_flame:
-        try:
-            from .flame_report import flame_rows
-        except ImportError:
-            flame_rows = None
-        if flame_rows is not None:
-            frows, fcols = flame_rows(quick)
-            fmd = write_table(frows, out, "flame_speed_error", fcols)
-            print("Flame lattice: size against time and error\n", file=stream)
-            print(fmd, file=stream)
-            result["flame"] = frows
+        from .flame_report import flame_rows
+
+        frows, fcols = flame_rows(quick)
+        fmd = write_table(frows, out, "flame_speed_error", fcols)
+        print("Flame lattice: size against time and error (heat in [0, 1]; against the largest lattice, and "
+              "that against another seed: the noise floor)\n", file=stream)
+        print(fmd, file=stream)
+        fseries = {}
+        for r in frows:
+            if r["mean_rms"] > 0:
+                name = r["model"] + (" noise floor" if "seed" in r["size"] else "")
+                fseries.setdefault(name, []).append((r["frame_ms"], r["mean_rms"],
+                                                     "" if "seed" in r["size"] else r["size"]))
+        result["flame_plot"] = str(loglog_plot(
+            out / "flame_speed_error.png", fseries, "time per frame (ms)", "RMS error of the mean flame",
+            "Flame: time per frame against shape error (labels: lattice)"))
+        result["flame"] = frows
     if render:
         result["render_status"] = render_subset(out, quick)
     print(f"written to {out} in {time.perf_counter() - t0:.0f} s", file=stream)

@@ -39,7 +39,7 @@ from ..ldrm_addon.flame import PATTERN_EXR, PATTERN_PNG, flame_frame_bake
 from ..node_groups import light_tree
 from .anim import channelbag
 from .common import _raw_folder, active_point_light, folder_name, is_point_light, scene_frames
-from .flame_properties import flame_params
+from .scene_needs import resolve_flame_params
 
 COLLECTION = "LDRM Flames"
 PLANE_TAG = "ldrm_flame_plane"       # custom property on managed plane objects: the plane's index in its fan
@@ -492,11 +492,12 @@ class FlameJob:
     def __init__(self, obj, scene, only: tuple[int, int] | None = None):
         self.obj, self.scene = obj, scene
         self.light = light = obj.data
-        self.params = flame_params(light)
+        self.folder = flame_folder(light)
+        self.params, reasons = resolve_flame_params(obj, scene)
         self.format = light.ldrm_flame.file_format
         self.first, self.last = scene_frames(scene)
-        self.folder = flame_folder(light)
-        self.bake = flame_frame_bake(self.params, self.folder, self.first, self.last, self.format, only=only)
+        self.bake = flame_frame_bake(self.params, self.folder, self.first, self.last, self.format, only=only,
+                                     auto_size=reasons)
 
     @property
     def pattern(self) -> str:

@@ -114,6 +114,14 @@ class LdrmFlameSettings(bpy.types.PropertyGroup):
         "coupled": BoolProperty(name="Coupled", default=False, options={"HIDDEN"},
                                 description="The light's power carries flame-coupling keys (set by LDRM)"),
         **_engine_properties(),
+        "auto_size": BoolProperty(
+            name="Auto Size", default=True,
+            description="Bake the flame at the resolution the camera shows it (one lattice cell per camera "
+                        "pixel of its largest size over the frame range), rescaling the flame so it stays the "
+                        "same: Sprite Width and Height, radii and step counts are then the design it is "
+                        "rescaled from. Off bakes exactly Sprite Width x Height"),
+        "auto_size_info": StringProperty(name="Auto Size Result", default="", options={"HIDDEN"},
+                                         description="What Auto Size chose at the last flame bake, and why"),
         "material": PointerProperty(type=bpy.types.Material, name="Flame Material", options={"HIDDEN"},
                                     description="The material that plays the flame sequence (managed by LDRM)"),
         "image": PointerProperty(type=bpy.types.Image, name="Flame Image", options={"HIDDEN"},

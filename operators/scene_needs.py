@@ -1,9 +1,14 @@
-"""What a scene can show of a light's map: the smallest angle one camera pixel covers, seen from the light.
+"""What a scene can show: of a light's map, the smallest angle one camera pixel covers seen from the light; of
+its flame, how many camera pixels tall the sprite is.
 
 Rays from the scene camera through a coarse grid of pixels find the surfaces the camera sees; those the light
 reaches (a ray back to the light is not blocked) are the lit surfaces. A pixel's footprint there, divided by the
 distance to the light, is the angle that pixel covers seen from the light; a cube texel finer than the smallest
 such angle cannot change any pixel. The engine's ``autosize.choose_size`` takes it from here.
+
+The flame's fan stands upright at the light; its height in camera pixels (the larger of its projected height
+and its projected width over the sprite's aspect, so a fan seen from above counts too), largest over the frame
+range, goes to the engine's ``flame_size.choose_height``.
 """
 
 from __future__ import annotations
@@ -13,9 +18,13 @@ import dataclasses
 import bpy
 
 from ..ldrm_addon.autosize import choose_size
+from ..ldrm_addon.flame_size import choose_height, rescale
+from .common import scene_frames
 from .properties import ldrm_params
 
 GRID = (32, 18)
+#: Frames of the scene's range at which the flame's size on screen is measured (evenly spread, ends included).
+FLAME_FRAMES = 9
 
 
 def pixel_angle(scene, light_obj, grid=GRID) -> float | None:
@@ -73,3 +82,77 @@ def resolve_params(obj, scene):
     light.ldrm.auto_size_info = reasons["summary"]
     return dataclasses.replace(params, size=size), reasons
 
+
+
+def _sample_frames(scene, n: int) -> list[int]:
+    first, last = scene_frames(scene)
+    if last <= first:
+        return [first]
+    return sorted({int(round(first + (last - first) * i / (n - 1))) for i in range(n)})
+
+
+def flame_screen_px(light_obj, scene, aspect: float, source_y: float, frames=None) -> float | None:
+    """Largest height in camera pixels of ``light_obj``'s flame sprite over ``frames`` (default: FLAME_FRAMES of
+    the scene's range), or None without a camera or when the camera never sees the sprite. The scene is put
+    back on its current frame afterwards."""
+    cam = scene.camera
+    if cam is None or cam.type != "CAMERA":
+        return None
+    from bpy_extras.object_utils import world_to_camera_view
+    from mathutils import Vector
+
+    s = light_obj.data.ldrm_flame
+    r = scene.render
+    res = (r.resolution_x * r.resolution_percentage / 100.0, r.resolution_y * r.resolution_percentage / 100.0)
+    h = s.world_height
+    w = h * aspect
+    z0 = s.offset - source_y * h
+    frames = _sample_frames(scene, FLAME_FRAMES) if frames is None else list(frames)
+    here = (scene.frame_current, scene.frame_subframe)
+    best = None
+    try:
+        for f in frames:
+            if (f, 0.0) != here or len(frames) > 1:
+                scene.frame_set(f)
+            base = light_obj.matrix_world.translation.copy()
+            cm = cam.matrix_world
+            view = (base - cm.translation) if cam.data.type == "PERSP" else -cm.col[2].xyz
+            side = view.cross(Vector((0.0, 0.0, 1.0)))
+            if side.length < 1e-9 * max(view.length, 1e-30):
+                side = cm.col[0].xyz  # looking straight down or up: the fan's width lies across the image
+            side.normalize()
+            mid = base + Vector((0.0, 0.0, z0 + 0.5 * h))
+            pts = [base + Vector((0.0, 0.0, z0)), base + Vector((0.0, 0.0, z0 + h)), mid + side * (0.5 * w),
+                   mid - side * (0.5 * w)]
+            q = [world_to_camera_view(scene, cam, v) for v in pts]
+            if any(c.z <= 0.0 for c in q):
+                continue  # (partly) behind the camera
+            px = [(c.x * res[0], c.y * res[1]) for c in q]
+            xs, ys = [x for x, _ in px], [y for _, y in px]
+            if max(xs) < 0 or min(xs) > res[0] or max(ys) < 0 or min(ys) > res[1]:
+                continue  # outside the picture
+            vert = ((px[1][0] - px[0][0]) ** 2 + (px[1][1] - px[0][1]) ** 2) ** 0.5
+            horiz = ((px[2][0] - px[3][0]) ** 2 + (px[2][1] - px[3][1]) ** 2) ** 0.5 / max(aspect, 1e-6)
+            size = max(vert, horiz)
+            best = size if best is None else max(best, size)
+    finally:
+        if (scene.frame_current, scene.frame_subframe) != here:
+            scene.frame_set(here[0], subframe=here[1])
+    return best
+
+
+def resolve_flame_params(obj, scene):
+    """Engine parameters of ``obj``'s flame with Auto Size applied: the flame the settings describe (its design,
+    at Sprite Width x Height) rescaled to the lattice the camera needs. Returns (params, reasons or None)."""
+    from .flame_properties import flame_params
+
+    s = obj.data.ldrm_flame
+    design = flame_params(obj.data)
+    if not s.auto_size:
+        s.auto_size_info = ""
+        return design, None
+    px = flame_screen_px(obj, scene, design.width / design.height, design.source_y)
+    height, reasons = choose_height(design, px)
+    reasons["design_parameters"] = design.to_dict()
+    s.auto_size_info = reasons["summary"]
+    return rescale(design, height), reasons

@@ -133,11 +133,15 @@ def flame_status(light, scene) -> dict | None:
         return None
     manifest, nbytes, mtime = read
     baked = manifest.get("parameters", {})
+    # Auto Size bakes a rescaled flame: compare the settings with the design it was rescaled from.
+    auto = manifest.get("auto_size") or {}
     try:
         now = flame_params(light).to_dict()
     except LdrmError:
         now = {}
-    changed = changed_parameters(now, baked)
+    changed = changed_parameters(now, auto.get("design_parameters", baked))
+    if bool(auto) != light.ldrm_flame.auto_size:
+        changed.append("auto_size")
     if manifest.get("file_pattern", "").endswith(".png") != (light.ldrm_flame.file_format != "exr"):
         changed.append("file_format")
     out = _summary(manifest, nbytes, mtime, changed, scene)

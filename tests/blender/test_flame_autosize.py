@@ -1,0 +1,149 @@
+"""Flame Auto Size in Blender (issue 6): the flame's lattice follows the fan's height on screen; the choice and
+its reasons are in the manifest, on the light and in the panel."""
+
+import json
+import math
+from types import SimpleNamespace
+
+import bpy
+import pytest
+
+import blender_helpers as bh
+from ldrm_addon.imageio import read_image
+
+LENS, SENSOR, RES = 50.0, 36.0, 128
+DESIGN = (64, 128)                 # the flame's settings are given at this lattice (2 steps per frame)
+PX_TOL = 0.02                      # measured screen height vs the pinhole prediction (it is exact up to float32)
+
+
+def _scene(tmp_path, distance, frames=(1, 1)):
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = frames
+    bh.cycles(scene, res=(RES, RES), samples=1)
+    obj = bh.add_point_light("Torch", location=(0.0, 0.0, 0.0))
+    s = obj.data.ldrm_flame
+    s.width, s.height = DESIGN
+    s.world_height, s.offset = 0.4, 0.0
+    s.directory = str(tmp_path / "flame")
+    z0 = -s.source_y * s.world_height
+    cam = bh.add_camera((0.0, -distance, z0 + 0.5 * s.world_height), (math.pi / 2, 0.0, 0.0), lens=LENS)
+    cam.data.sensor_width, cam.data.sensor_fit = SENSOR, "HORIZONTAL"
+    bh.save_blend(tmp_path / "scene.blend")
+    bh.select_only(obj)
+    return scene, obj, cam
+
+
+def _expected_px(distance, height=0.4):
+    return height * LENS / SENSOR * RES / distance   # pinhole: the sprite faces the camera, centred
+
+
+def _manifest(tmp_path):
+    return json.loads((tmp_path / "flame" / "manifest.json").read_text())
+
+
+def _frame_shape(tmp_path, frame=1):
+    return read_image(tmp_path / "flame" / f"flame_{frame:04d}.exr").shape[:2]
+
+
+def test_the_lattice_follows_the_sprite_on_screen(ldrm, tmp_path):
+    scene, obj, cam = _scene(tmp_path, distance=0.5)
+    assert obj.data.ldrm_flame.auto_size                     # the default
+    assert bpy.ops.ldrm.bake_flame() == {"FINISHED"}
+    a = _manifest(tmp_path)["auto_size"]
+    assert a["screen_px"] == pytest.approx(_expected_px(0.5), rel=PX_TOL)  # 142.2 px
+    assert a["limited_by"] == "screen" and a["size"] == [72, 144] and _frame_shape(tmp_path) == (144, 72)
+    assert a["design_parameters"]["height"] == DESIGN[1]
+    assert obj.data.ldrm_flame.auto_size_info == a["summary"] and "142 px tall on screen" in a["summary"]
+    # twice as close: twice the lattice (284.4 px -> 288), same flame in sprite units
+    cam.location.y = -0.25
+    assert bpy.ops.ldrm.bake_flame() == {"FINISHED"}
+    m = _manifest(tmp_path)
+    assert m["auto_size"]["size"] == [144, 288] and _frame_shape(tmp_path) == (288, 144)
+    assert m["parameters"]["steps_per_frame"] == 5 and m["parameters"]["radius"] == pytest.approx(10.0 * 288 / 128)
+
+
+def test_far_flames_stop_at_the_models_floor_and_unseen_ones_keep_the_design(ldrm, tmp_path):
+    scene, obj, cam = _scene(tmp_path, distance=2.0)         # 35.6 px on screen
+    assert bpy.ops.ldrm.bake_flame() == {"FINISHED"}
+    a = _manifest(tmp_path)["auto_size"]
+    assert a["limited_by"] == "model" and a["size"] == [32, 64]  # 2 steps per frame at 128 px -> 1 at 64 px
+    cam.rotation_euler.z = math.pi                             # looking away
+    assert bpy.ops.ldrm.bake_flame() == {"FINISHED"}
+    a = _manifest(tmp_path)["auto_size"]
+    assert a["limited_by"] == "not seen" and a["size"] == list(DESIGN) and "screen_px" not in a
+
+
+def test_an_animated_camera_gets_its_closest_frame(ldrm, tmp_path):
+    scene, obj, cam = _scene(tmp_path, distance=2.0, frames=(1, 3))
+    for frame, y in ((1, -2.0), (3, -0.5)):
+        cam.location.y = y
+        cam.keyframe_insert("location", index=1, frame=frame)
+    scene.frame_set(1)
+    assert bpy.ops.ldrm.bake_flame() == {"FINISHED"}
+    a = _manifest(tmp_path)["auto_size"]
+    assert a["screen_px"] == pytest.approx(_expected_px(0.5), rel=PX_TOL) and a["size"] == [72, 144]
+    assert scene.frame_current == 1                           # put back
+
+
+def test_status_compares_with_the_design_and_auto_off_bakes_it(ldrm, tmp_path):
+    scene, obj, cam = _scene(tmp_path, distance=0.5)
+    status = ldrm.operators.status
+    assert bpy.ops.ldrm.bake_flame() == {"FINISHED"}
+    st = status.flame_status(obj.data, scene)
+    assert not st["outdated"] and st["size"] == (72, 144)     # rescaled, yet not outdated
+    obj.data.ldrm_flame.radius = 7.0
+    assert status.flame_status(obj.data, scene)["reasons"] == ["radius"]
+    obj.data.ldrm_flame.auto_size = False
+    assert status.flame_status(obj.data, scene)["reasons"] == ["radius", "auto_size"]
+    assert bpy.ops.ldrm.bake_flame() == {"FINISHED"}
+    m = _manifest(tmp_path)
+    assert "auto_size" not in m and _frame_shape(tmp_path) == (DESIGN[1], DESIGN[0])
+    assert not status.flame_status(obj.data, scene)["outdated"] and obj.data.ldrm_flame.auto_size_info == ""
+
+
+class _Layout:
+    """Records what a panel draws (the panels' own draw code runs; only the layout is a stand-in)."""
+
+    def __init__(self, lines=None):
+        self.lines = [] if lines is None else lines
+        self.use_property_split, self.active, self.enabled = False, True, True
+
+    def column(self, align=False):
+        return _Layout(self.lines)
+
+    row = column
+
+    def prop(self, data, name, **kw):
+        getattr(data, name)  # a missing property fails here
+        self.lines.append(("prop", name))
+
+    def label(self, text="", icon="NONE"):
+        self.lines.append(("label", text))
+
+    def operator(self, idname, **kw):
+        self.lines.append(("operator", idname))
+        return SimpleNamespace()
+
+    def operator_menu_enum(self, *args, **kw):
+        self.lines.append(("menu", args[0]))
+
+    def separator(self, **kw):
+        pass
+
+
+def _draw(panel, light, scene) -> tuple[list, str]:
+    lay = _Layout()
+    panel.draw(SimpleNamespace(layout=lay), SimpleNamespace(light=light, scene=scene))
+    return [n for k, n in lay.lines if k == "prop"], " ".join(t for k, t in lay.lines if k == "label")
+
+
+def test_the_panels_say_what_auto_size_chose(ldrm, tmp_path):
+    scene, obj, cam = _scene(tmp_path, distance=0.5)
+    s = obj.data.ldrm
+    s.enabled, s.directory = True, str(tmp_path / "ldrm")
+    assert bpy.ops.ldrm.bake() == {"FINISHED"} and bpy.ops.ldrm.bake_flame() == {"FINISHED"}
+    props, text = _draw(ldrm.ui.DATA_PT_ldrm, obj.data, scene)
+    assert {"auto_size", "tolerance", "size"} <= set(props)
+    assert "Auto Size: " in text and s.auto_size_info.split(":")[0] in text     # "<size> texels"
+    props, text = _draw(ldrm.ui.DATA_PT_ldrm_flame, obj.data, scene)
+    assert "auto_size" in props and "Auto Size: 72 x 144 px: the flame is 142 px tall on screen" in text
