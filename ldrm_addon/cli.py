@@ -111,6 +111,10 @@ def _cmd_bake_flame(args) -> int:
     first, last = validate.parse_frame_range(args.frames)
     values = {name: getattr(args, name) for name, *_ in field_info(FlameParams)}
     params = FlameParams(**values)
+    if args.lattice_height is not None:
+        from .flame_size import rescale
+
+        params = rescale(params, args.lattice_height)  # the same flame on another lattice
     progress = None if args.quiet else _Progress()
     manifest = bake_flame(params, args.out, first, last, file_format=args.format, progress=progress)
     print(f"baked {manifest['frames']['count']} flame frame(s) {first}-{last} ({params.width}x{params.height}, "
@@ -167,6 +171,10 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--model", choices=MODELS, default=FlameParams().model,
                    help=f"{FlameParams.__dataclass_fields__['model'].metadata['help']}. Default: "
                         f"{FlameParams().model}")
+    q.add_argument("--lattice-height", type=int, metavar="H",
+                   help="bake the flame the options describe (at --width x --height) rescaled to a lattice H "
+                        "pixels tall: lengths, step counts and rates scale so it stays the same flame "
+                        "(what Blender's flame Auto Size does for the size the camera shows)")
     add_param_options(q, FlameParams, skip=("model",))
     q.set_defaults(func=_cmd_bake_flame)
     return parser

@@ -26,6 +26,7 @@ import numpy as np
 
 from .autosize import measure_error
 from .bake import ldrm_frame_bake
+from .ldrm import estimate_bytes, memory_limit
 from .params import LdrmParams
 
 SIZES = (16, 32, 64, 128, 256, 512, 1024)
@@ -46,11 +47,19 @@ def time_per_frame(params: LdrmParams, frames: int) -> tuple[float, float]:
     return fb.compute_s / frames, fb.write_s / frames
 
 
-def ldrm_rows(sizes, octaves, frames: int, samples: int) -> list[dict]:
+def ldrm_rows(sizes, octaves, frames: int, samples: int, skipped: list | None = None) -> list[dict]:
+    """Rows per (octaves, size). Sizes whose generator would exceed the engine's memory limit
+    (``LDRM_MAX_MEMORY_GB``) are left out, with the reason appended to ``skipped``."""
     rows = []
     for oc in octaves:
         for size in sizes:
             p = dataclasses.replace(LdrmParams(), size=size, octaves=oc)
+            need, limit = estimate_bytes(p), memory_limit()
+            if need > limit:
+                if skipped is not None:
+                    skipped.append(f"face size {size} with {oc} octaves: needs about {need / 2 ** 30:.1f} GB, "
+                                   f"over the {limit / 2 ** 30:.1f} GB limit (raise LDRM_MAX_MEMORY_GB to measure it)")
+                continue
             tc, tw = time_per_frame(p, frames if size <= 256 else max(2, frames // 4))
             err = measure_error(p, size, samples=samples)
             rows.append({"octaves": oc, "size": size, "compute_ms": 1e3 * tc, "write_ms": 1e3 * tw,
@@ -169,15 +178,19 @@ def run(out: str | os.PathLike, quick: bool = False, include_flame: bool = True,
     out = Path(out)
     sizes, octaves = (QUICK_SIZES, QUICK_OCTAVES) if quick else (SIZES, OCTAVES)
     t0 = time.perf_counter()
-    rows = ldrm_rows(sizes, octaves, frames=4 if quick else 12, samples=5000 if quick else 20000)
+    skipped: list[str] = []
+    rows = ldrm_rows(sizes, octaves, frames=4 if quick else 12, samples=5000 if quick else 20000, skipped=skipped)
     md = write_table(rows, out, "ldrm_speed_error", LDRM_COLUMNS)
+    if skipped:
+        md += "\n" + "".join(f"Not measured: {s}.\n" for s in skipped)
+        (out / "ldrm_speed_error.md").write_text(md)
     print("LDRM bake: time per frame against lookup error (relative to the radiance range)\n", file=stream)
     print(md, file=stream)
     series = {f"{oc} octave{'s' if oc > 1 else ''}": [(r["frame_ms"], r["max_error"], str(r["size"]))
                                                        for r in rows if r["octaves"] == oc] for oc in octaves}
     plot = loglog_plot(out / "ldrm_speed_error.png", series, "time per frame (ms)", "max error",
                        "LDRM: time per frame against max lookup error (labels: face size)", hline=1e-3)
-    result = {"ldrm": rows, "plot": str(plot)}
+    result = {"ldrm": rows, "plot": str(plot), "skipped": skipped}
     if include_flame:
         from .flame_report import flame_rows
 

@@ -66,3 +66,11 @@ def test_quick_report_writes_table_csv_markdown_and_plot(tmp_path, capsys):
     img = read_image(tmp_path / "ldrm_speed_error.png")
     assert img.shape[0] > 300 and img.std() > 0.05
     assert "max error" in capsys.readouterr().out
+
+
+def test_sizes_over_the_memory_limit_are_left_out_with_the_reason(monkeypatch):
+    monkeypatch.setenv("LDRM_MAX_MEMORY_GB", "0.001")   # 1 MB: a 16-texel map fits, a 64-texel one does not
+    skipped = []
+    rows = report.ldrm_rows((16, 64), (1,), frames=1, samples=100, skipped=skipped)
+    assert [r["size"] for r in rows] == [16]
+    assert len(skipped) == 1 and "face size 64" in skipped[0] and "LDRM_MAX_MEMORY_GB" in skipped[0]

@@ -120,3 +120,22 @@ def test_quick_flame_report_rows_and_plot(tmp_path, capsys):
     img = read_image(tmp_path / "flame_speed_error.png")
     assert img.std() > 0.05
     assert "Flame lattice" in capsys.readouterr().out
+
+
+def test_cli_lattice_height_bakes_the_rescaled_flame(tmp_path):
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    run = lambda *a: subprocess.run([sys.executable, "-m", "ldrm_addon", "bake-flame", "--frames", "1-1", "--quiet",  # noqa: E731
+                                     "--width", "32", "--height", "64", *map(str, a)], cwd=root,
+                                    capture_output=True, text=True, timeout=120)
+    r = run("--out", tmp_path / "a", "--lattice-height", 128)
+    assert r.returncode == 0, r.stderr
+    got = json.loads((tmp_path / "a" / "manifest.json").read_text())["parameters"]
+    want = rescale(FlameParams(width=32, height=64), 128).to_dict()
+    assert got == pytest.approx(want) and (got["width"], got["height"]) == (64, 128)
+    r = run("--out", tmp_path / "b", "--model", "lbm", "--lattice-height", 8)  # tau - 1/2: 0.005 / 8 < 0.001
+    assert r.returncode == 2 and "use" in r.stderr and "px or more" in r.stderr
