@@ -104,7 +104,7 @@ def loglog_plot(path: Path, series: dict[str, list[tuple[float, float, str]]], x
         ys.append(hline)
     lx = (math.floor(math.log10(min(xs))), math.ceil(math.log10(max(xs))))
     ly = (math.floor(math.log10(min(ys))), math.ceil(math.log10(max(ys))))
-    texts = [(x0, y0 - 20, title, 16), (x0 + w // 2 - 60, y0 + h + 45, xlabel, 14), (8, y0 - 20, ylabel, 14)]
+    texts = [(x0, 20, title, 16), (x0 + w // 2 - 60, y0 + h + 45, xlabel, 14), (8, y0 - 12, ylabel, 14)]
 
     def to_px(x, y):
         px = x0 + (math.log10(x) - lx[0]) / max(lx[1] - lx[0], 1) * w
