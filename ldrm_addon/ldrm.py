@@ -106,8 +106,12 @@ class LdrmGenerator:
         p = self.params
         if p.flicker == 0.0:
             return 1.0
+        cached = getattr(self, "_level", None)
+        if cached is not None and cached[0] == frame:
+            return cached[1]  # a bake asks twice per frame (normalisation, manifest)
         n = self.noise.fbm4(*_LEVEL_POINT, self.time(frame) * p.flicker_speed, octaves=_LEVEL_OCTAVES)
-        return max(0.0, 1.0 + p.flicker * float(n))
+        self._level = (frame, max(0.0, 1.0 + p.flicker * float(n)))
+        return self._level[1]
 
     def _scale(self, frame: int, intensity: NDArray) -> tuple[float, bool]:
         """Factor that brings the frame's mean luminance to ``level``, and whether to fall back to uniform."""
@@ -127,7 +131,9 @@ class LdrmGenerator:
         scale, uniform = self._scale(frame, intensity)
         if uniform:
             intensity = np.ones_like(intensity)
-        rgb = self.table(heat) * (intensity * np.float32(scale))[..., None]
+        intensity *= np.float32(scale)
+        rgb = self.table(heat)
+        rgb *= intensity[..., None]
         return np.clip(rgb, 0.0, HALF_MAX, out=rgb)
 
     def radiance_at(self, directions: NDArray, frame: int, scale: float | None = None) -> NDArray[np.float64]:
