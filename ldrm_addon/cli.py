@@ -1,6 +1,6 @@
 """``python -m ldrm_addon``: the engine's command line (no Blender needed).
 
-    python -m ldrm_addon bake-ldrm --out DIR --frames 1-48 --size 64 [--seed S] [--frequency F] ...
+    python -m ldrm_addon bake-ldrm --out DIR --frames 1-48 --size 64|auto [--seed S] [--frequency F] ...
     python -m ldrm_addon bake-flame --out DIR --frames 1-48 --width 128 --height 256 --model classic|lbm ...
     python -m ldrm_addon bake-scene FILE.blend [--frames A-B] [--lights NAME ...] [--jobs N] [--save]
     python -m ldrm_addon report [--quick]
@@ -19,6 +19,7 @@ import time
 from . import __version__, validate
 from .errors import LdrmError, ParameterError
 from .flame import FILE_FORMATS, MODELS, FlameParams
+from .autosize import DEFAULT_TOLERANCE
 from .params import LdrmParams, field_info
 
 
@@ -45,6 +46,15 @@ def add_param_options(parser: argparse.ArgumentParser, cls, skip: tuple[str, ...
                             help=f"{md['help']}{unit}{rng}. Default: {default}")
 
 
+def _size(text: str):
+    if text.strip().lower() == "auto":
+        return "auto"
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number of texels or 'auto', got {text!r}") from None
+
+
 class _Progress:
     def __init__(self, stream=sys.stderr):
         self.t0 = time.perf_counter()
@@ -64,8 +74,16 @@ def _cmd_bake_ldrm(args) -> int:
     chunk = validate.parse_frame_range(args.chunk) if args.chunk else None
     validate.integer("--jobs", args.jobs, 1, 256)
     values = {name: getattr(args, name) for name, *_ in field_info(LdrmParams)}
+    reasons = None
+    if values["size"] == "auto":
+        from .autosize import choose_size
+
+        # No scene here: the tolerance alone decides (Blender also caps it by what the camera can show).
+        values["size"], reasons = choose_size(LdrmParams(**{**values, "size": 8}), args.tolerance)
+        if not args.quiet:
+            print(f"  Auto Size: {reasons['summary']}", file=sys.stderr)
     params = LdrmParams(**values)
-    fb = ldrm_frame_bake(params, args.out, first, last, only=chunk, resume=not args.no_resume)
+    fb = ldrm_frame_bake(params, args.out, first, last, only=chunk, resume=not args.no_resume, auto_size=reasons)
     if not args.quiet and len(fb.done_files):
         print(f"  {len(fb.done_files)} frame(s) already baked and valid (hash-checked): kept", file=sys.stderr)
     manifest = fb.run(None if args.quiet else _Progress(), jobs=args.jobs)
@@ -141,7 +159,14 @@ def build_parser() -> argparse.ArgumentParser:
                                                   "staging folder; the run that has every frame finishes the bake")
     p.add_argument("--no-resume", action="store_true",
                    help="bake every frame again instead of keeping frames already baked and hash-checked")
-    add_param_options(p, LdrmParams)
+    add_param_options(p, LdrmParams, skip=("size",))
+    size = LdrmParams.__dataclass_fields__["size"]
+    p.add_argument("--size", type=_size, default=size.default, metavar="INT|auto",
+                   help=f"{size.metadata['help']} [{size.metadata['min']}..{size.metadata['max']}], or 'auto': "
+                        f"the smallest size whose max lookup error is under --tolerance. Default: {size.default}")
+    p.add_argument("--tolerance", type=float, default=DEFAULT_TOLERANCE, metavar="FLOAT",
+                   help=f"with --size auto: the largest allowed lookup error, a fraction of the radiance range. "
+                        f"Default: {DEFAULT_TOLERANCE:g}")
     p.set_defaults(func=_cmd_bake_ldrm)
     s = sub.add_parser("bake-scene", help="bake and attach the LDRM lights of a .blend (uses the bpy module)",
                        description="Same as 'blender -c ldrm bake': bake the LDRM lights of FILE.blend and attach "

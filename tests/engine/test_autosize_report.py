@@ -74,3 +74,24 @@ def test_sizes_over_the_memory_limit_are_left_out_with_the_reason(monkeypatch):
     rows = report.ldrm_rows((16, 64), (1,), frames=1, samples=100, skipped=skipped)
     assert [r["size"] for r in rows] == [16]
     assert len(skipped) == 1 and "face size 64" in skipped[0] and "LDRM_MAX_MEMORY_GB" in skipped[0]
+
+
+def test_cli_size_auto_picks_and_records_the_size(tmp_path):
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from ldrm_addon.autosize import choose_size
+
+    root = Path(__file__).resolve().parents[2]
+    run = lambda *a: subprocess.run([sys.executable, "-m", "ldrm_addon", "bake-ldrm", "--frames", "1-1",  # noqa: E731
+                                     "--quiet", *map(str, a)], cwd=root, capture_output=True, text=True, timeout=120)
+    r = run("--out", tmp_path / "a", "--size", "auto", "--tolerance", 3e-3)
+    assert r.returncode == 0, r.stderr
+    m = json.loads((tmp_path / "a" / "manifest.json").read_text())
+    want, _ = choose_size(LdrmParams(), 3e-3)
+    assert m["parameters"]["size"] == m["auto_size"]["size"] == want
+    assert m["auto_size"]["accuracy_max_error"] <= 3e-3 and m["auto_size"]["limited_by"] == "tolerance"
+    r = run("--out", tmp_path / "b", "--size", "big")
+    assert r.returncode == 2 and "'auto'" in r.stderr
