@@ -13,9 +13,9 @@ import bpy
 from bpy.props import BoolProperty
 
 from ..ldrm_addon.bake import LDRM_PATTERN, ldrm_frame_bake
-from ..ldrm_addon.errors import CancelledError, LdrmError
+from ..ldrm_addon.errors import LdrmError
 from ..node_groups import light_tree
-from .common import active_point_light, bake_folder, is_point_light, ldrm_light_objects, scene_frames
+from .common import ModalBake, active_point_light, bake_folder, is_point_light, ldrm_light_objects, scene_frames
 from .jitter import apply_jitter
 from .scene_needs import resolve_params
 
@@ -43,7 +43,7 @@ class _Job:
                 apply_jitter(obj, scene)
 
 
-class LDRM_OT_bake(bpy.types.Operator):
+class LDRM_OT_bake(ModalBake, bpy.types.Operator):
     """Bake the light's flickering radiance cube map over the scene's frame range and project it (Esc cancels)"""
 
     bl_idname = "ldrm.bake"
@@ -53,8 +53,6 @@ class LDRM_OT_bake(bpy.types.Operator):
     all_lights: BoolProperty(name="All LDRM Lights", default=False,
                              description="Bake every point light in the scene that has LDRM enabled, instead of "
                                          "only the active one")
-
-    _timer = None
 
     @classmethod
     def poll(cls, context):
@@ -106,69 +104,11 @@ class LDRM_OT_bake(bpy.types.Operator):
         names = ", ".join(o.name for o in self._lights)
         return f"baked LDRM of {names} ({self._frames_done} frames)"
 
-    def execute(self, context):
-        try:
-            self._start(context)
-            while self._advance(1.0):
-                pass
-        except LdrmError as exc:
-            self._abort()
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
-        except BaseException:
-            self._abort()
-            raise
-        self.report({"INFO"}, self._summary())
-        return {"FINISHED"}
+    def _total(self) -> int:
+        return self._frames_total
 
-    def invoke(self, context, event):
-        try:
-            self._start(context)
-        except LdrmError as exc:
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
-        wm = context.window_manager
-        wm.progress_begin(0, max(1, self._frames_total))
-        self._timer = wm.event_timer_add(0.01, window=context.window)
-        wm.modal_handler_add(self)
-        return {"RUNNING_MODAL"}
-
-    def _end(self, context):
-        wm = context.window_manager
-        if self._timer is not None:
-            wm.event_timer_remove(self._timer)
-            self._timer = None
-        wm.progress_end()
-
-    def modal(self, context, event):
-        if event.type == "ESC":
-            self._abort()
-            self._end(context)
-            self.report({"WARNING"}, str(CancelledError("bake cancelled; the previous bake is unchanged, and baking again resumes")))
-            return {"CANCELLED"}
-        if event.type != "TIMER":
-            return {"PASS_THROUGH"}
-        try:
-            more = self._advance(0.1)
-        except LdrmError as exc:
-            self._abort()
-            self._end(context)
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
-        except BaseException:
-            self._abort()
-            self._end(context)
-            raise
-        context.window_manager.progress_update(self._frames_done)
-        if more:
-            return {"RUNNING_MODAL"}
-        self._end(context)
-        self.report({"INFO"}, self._summary())
-        return {"FINISHED"}
-
-    def cancel(self, context):
-        self._abort()
-        self._end(context)
+    def _done(self) -> int:
+        return self._frames_done
 
 
 classes = (LDRM_OT_bake,)

@@ -7,7 +7,7 @@ import re
 
 import bpy
 
-from ..ldrm_addon.errors import BakeIOError, ParameterError
+from ..ldrm_addon.errors import BakeIOError, CancelledError, LdrmError, ParameterError
 
 
 def is_point_light(obj) -> bool:
@@ -66,3 +66,79 @@ def bake_folder(light) -> str:
 
 def scene_frames(scene) -> tuple[int, int]:
     return scene.frame_start, scene.frame_end
+
+
+class ModalBake:
+    """``execute`` (runs to the end: scripts, the command line) and ``invoke``/``modal`` (a progress bar, a few
+    frames per timer tick, Esc cancels) for a bake operator. The operator provides ``_start(context)``,
+    ``_advance(budget_s) -> bool`` (work for about that long; True while work remains), ``_abort()``,
+    ``_summary() -> str``, ``_total() -> int`` and ``_done() -> int`` (frames, for the progress bar). Whatever
+    happens, the previous bake stays in place until a complete new one replaces it (the engine's staging swap),
+    and the frames written so far stay staged, so baking again resumes."""
+
+    CANCELLED = "bake cancelled; the previous bake is unchanged, and baking again resumes"
+    _timer = None
+
+    def execute(self, context):
+        try:
+            self._start(context)
+            while self._advance(1.0):
+                pass
+        except LdrmError as exc:
+            self._abort()
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        except BaseException:
+            self._abort()
+            raise
+        self.report({"INFO"}, self._summary())
+        return {"FINISHED"}
+
+    def invoke(self, context, event):
+        try:
+            self._start(context)
+        except LdrmError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        wm = context.window_manager
+        wm.progress_begin(0, max(1, self._total()))
+        self._timer = wm.event_timer_add(0.01, window=context.window)
+        wm.modal_handler_add(self)
+        return {"RUNNING_MODAL"}
+
+    def _end(self, context) -> None:
+        wm = context.window_manager
+        if self._timer is not None:
+            wm.event_timer_remove(self._timer)
+            self._timer = None
+        wm.progress_end()
+
+    def modal(self, context, event):
+        if event.type == "ESC":
+            self._abort()
+            self._end(context)
+            self.report({"WARNING"}, str(CancelledError(self.CANCELLED)))
+            return {"CANCELLED"}
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        try:
+            more = self._advance(0.1)
+        except LdrmError as exc:
+            self._abort()
+            self._end(context)
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        except BaseException:
+            self._abort()
+            self._end(context)
+            raise
+        context.window_manager.progress_update(self._done())
+        if more:
+            return {"RUNNING_MODAL"}
+        self._end(context)
+        self.report({"INFO"}, self._summary())
+        return {"FINISHED"}
+
+    def cancel(self, context):
+        self._abort()
+        self._end(context)

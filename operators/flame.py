@@ -34,11 +34,11 @@ import bpy
 import numpy as np
 
 from ..ldrm_addon.bake import frame_file, load_manifest
-from ..ldrm_addon.errors import BakeIOError, CancelledError, LdrmError, ParameterError
+from ..ldrm_addon.errors import BakeIOError, LdrmError, ParameterError
 from ..ldrm_addon.flame import PATTERN_EXR, PATTERN_PNG, flame_frame_bake
 from ..node_groups import light_tree
 from .anim import channelbag
-from .common import _raw_folder, active_point_light, folder_name, is_point_light, scene_frames
+from .common import ModalBake, _raw_folder, active_point_light, folder_name, is_point_light, scene_frames
 from .scene_needs import resolve_flame_params
 
 COLLECTION = "LDRM Flames"
@@ -549,7 +549,7 @@ def bake_flame_for(obj, scene, progress=None, only: tuple[int, int] | None = Non
     return job.finish(manifest)
 
 
-class LDRM_OT_bake_flame(bpy.types.Operator):
+class LDRM_OT_bake_flame(ModalBake, bpy.types.Operator):
     """Bake flame sprites over the scene's frame range and show them as a fan of planes at the light (Esc
     cancels and keeps the previous bake)"""
 
@@ -557,7 +557,7 @@ class LDRM_OT_bake_flame(bpy.types.Operator):
     bl_label = "Bake Flame"
     bl_options = {"REGISTER", "UNDO"}
 
-    _timer = None
+    CANCELLED = "flame bake cancelled; the previous bake is unchanged, and baking again resumes"
 
     @classmethod
     def poll(cls, context):
@@ -567,75 +567,32 @@ class LDRM_OT_bake_flame(bpy.types.Operator):
         return True
 
     def _start(self, context) -> None:
+        self._info = None
         self._job = FlameJob(active_point_light(context), context.scene)
 
-    def _summary(self, info: dict) -> str:
+    def _advance(self, budget_s: float) -> bool:
+        t_end = time.perf_counter() + budget_s
+        more = True
+        while more and time.perf_counter() < t_end:
+            more = self._job.bake.step()
+        if more:
+            return True
+        self._info = self._job.finish()
+        return False
+
+    def _abort(self) -> None:
+        self._job = None  # the frames written so far stay staged; the previous bake and fan stay as they were
+
+    def _total(self) -> int:
+        return self._job.bake.total
+
+    def _done(self) -> int:
+        return self._job.bake.done
+
+    def _summary(self) -> str:
+        info = self._info
         s = f"{info['light']}: baked {info['frames']} flame frame(s), {info['planes']} plane(s)"
         return s + (", power coupled to the flame" if info["coupled"] else "")
-
-    def execute(self, context):
-        try:
-            self._start(context)
-            while self._job.bake.step():
-                pass
-            info = self._job.finish()
-        except LdrmError as exc:
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
-        self.report({"INFO"}, self._summary(info))
-        return {"FINISHED"}
-
-    def invoke(self, context, event):
-        try:
-            self._start(context)
-        except LdrmError as exc:
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
-        wm = context.window_manager
-        wm.progress_begin(0, max(1, self._job.bake.total))
-        self._timer = wm.event_timer_add(0.01, window=context.window)
-        wm.modal_handler_add(self)
-        return {"RUNNING_MODAL"}
-
-    def _end(self, context):
-        wm = context.window_manager
-        if self._timer is not None:
-            wm.event_timer_remove(self._timer)
-            self._timer = None
-        wm.progress_end()
-
-    def modal(self, context, event):
-        if event.type == "ESC":
-            self._end(context)
-            # The frames written so far stay in the staging folder (baking again resumes); the previous bake and
-            # fan stay as they were.
-            self.report({"WARNING"}, str(CancelledError("flame bake cancelled; the previous bake is unchanged, "
-                                                        "and baking again resumes")))
-            return {"CANCELLED"}
-        if event.type != "TIMER":
-            return {"PASS_THROUGH"}
-        try:
-            t_end = time.perf_counter() + 0.1
-            more = True
-            while more and time.perf_counter() < t_end:
-                more = self._job.bake.step()
-            context.window_manager.progress_update(self._job.bake.done)
-            if more:
-                return {"RUNNING_MODAL"}
-            info = self._job.finish()
-        except LdrmError as exc:
-            self._end(context)
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
-        except BaseException:
-            self._end(context)
-            raise
-        self._end(context)
-        self.report({"INFO"}, self._summary(info))
-        return {"FINISHED"}
-
-    def cancel(self, context):
-        self._end(context)
 
 
 classes = (LDRM_OT_bake_flame,)
