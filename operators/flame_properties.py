@@ -9,11 +9,11 @@ settings (the fan, coupling, output) are declared here. Data flows one way: thes
 from __future__ import annotations
 
 import bpy
-import numpy as np
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
 
 from ..ldrm_addon.flame import FlameParams
 from ..ldrm_addon.params import field_info
+from .param_props import engine_properties, engine_values
 
 # Engine fields whose Blender name would clash with a Blender-only setting get a clearer label.
 _LABELS = {"width": "Sprite Width", "height": "Sprite Height", "t_min": "Cool Temperature",
@@ -28,28 +28,7 @@ MAX_PLANES = 32
 
 
 def _engine_properties() -> dict:
-    props = {}
-    for name, typ, default, md in field_info(FlameParams):
-        label = _LABELS.get(name, name.replace("_", " ").title())
-        desc = md["help"] + (f" ({md['unit']})" if md.get("unit") else "")
-        kw = {"name": label, "description": desc, "default": default}
-        if md.get("choices"):
-            items = [(c, *_CHOICE_LABELS.get(c, (c.title(), c))) for c in md["choices"]]
-            props[name] = EnumProperty(items=items, **kw)
-            continue
-        if typ is bool:
-            props[name] = BoolProperty(**kw)
-            continue
-        lo, hi = md.get("min"), md.get("max")
-        slo, shi = md.get("soft") or (lo, hi)
-        for key, val in (("min", lo), ("max", hi), ("soft_min", slo), ("soft_max", shi)):
-            if val is not None:
-                kw[key] = typ(val)
-        if typ is int:
-            props[name] = IntProperty(**kw)
-        else:
-            props[name] = FloatProperty(**kw, step=10, precision=3)
-    return props
+    return engine_properties(FlameParams, labels=_LABELS, choice_labels=_CHOICE_LABELS)
 
 
 # Update callbacks: live changes to an existing fan. The work lives in operators/flame.py (imported late: it
@@ -136,19 +115,9 @@ class LdrmFlameSettings(bpy.types.PropertyGroup):
     }
 
 
-ENGINE_FIELDS = tuple(name for name, *_ in field_info(FlameParams))
-
-
 def flame_params(light: bpy.types.Light) -> FlameParams:
     """The engine parameters of ``light``'s flame (validated by the engine)."""
-    s = light.ldrm_flame
-    values = {}
-    for name in ENGINE_FIELDS:
-        v = getattr(s, name)
-        # Float properties are float32: take the shortest decimal that rounds to the stored value, so the
-        # 0.2 a user typed (or a default) reaches the engine as 0.2, not 0.2000000030 (which a bound rejects).
-        values[name] = float(str(np.float32(v))) if isinstance(v, float) else v
-    return FlameParams(**values)
+    return FlameParams(**engine_values(light.ldrm_flame, FlameParams))
 
 
 def model_fields(model: str) -> list[str]:

@@ -12,8 +12,9 @@ from bpy.props import (BoolProperty, FloatProperty, FloatVectorProperty, IntProp
                        StringProperty)
 
 from ..ldrm_addon.cluster import DEFAULT_COUNT, MAX_COUNT
-from ..ldrm_addon.params import LdrmParams, field_info
+from ..ldrm_addon.params import LdrmParams
 from ..node_groups import light_tree
+from .param_props import engine_properties, engine_values
 
 # Engine fields whose value comes from the scene, not from the light.
 _FROM_SCENE = ("fps",)
@@ -25,29 +26,8 @@ def _size_update(self, context):
 
 
 def _engine_properties() -> dict:
-    props = {}
-    for name, typ, default, md in field_info(LdrmParams):
-        if name in _FROM_SCENE:
-            continue
-        label = _LABELS.get(name, name.replace("_", " ").title())
-        desc = md["help"] + (f" ({md['unit']})" if md.get("unit") else "")
-        kw = {"name": label, "description": desc, "default": default}
-        if typ is bool:
-            props[name] = BoolProperty(**kw)
-            continue
-        lo, hi = md.get("min"), md.get("max")
-        slo, shi = md.get("soft") or (lo, hi)
-        for key, val in (("min", lo), ("max", hi), ("soft_min", slo), ("soft_max", shi)):
-            if val is not None:
-                kw[key] = typ(val)
-        if typ is int:
-            if name == "size":
-                kw["update"] = _size_update
-                kw["description"] += ". Setting it turns Auto Size off"
-            props[name] = IntProperty(**kw)
-        else:
-            props[name] = FloatProperty(**kw, step=10, precision=3)
-    return props
+    return engine_properties(LdrmParams, labels=_LABELS, skip=_FROM_SCENE,
+                             extra={"size": {"update": _size_update, "note": ". Setting it turns Auto Size off"}})
 
 
 def _enabled_update(self, context):
@@ -124,8 +104,7 @@ class LdrmLightSettings(bpy.types.PropertyGroup):
 
 def ldrm_params(light: bpy.types.Light, scene: bpy.types.Scene) -> LdrmParams:
     """The engine parameters of ``light`` in ``scene`` (validated by the engine)."""
-    s = light.ldrm
-    values = {name: getattr(s, name) for name, *_ in field_info(LdrmParams) if name not in _FROM_SCENE}
+    values = engine_values(light.ldrm, LdrmParams, skip=_FROM_SCENE)
     values["fps"] = scene.render.fps / scene.render.fps_base
     return LdrmParams(**values)
 
