@@ -552,3 +552,14 @@ def test_a_duplicated_light_and_its_original_each_keep_their_own_group_and_image
         assert obj.data.ldrm.image != copy.data.ldrm.image or "Torch copy" not in order
         assert sum(g.name.startswith("LDRM Cubemap Projection") for g in bpy.data.node_groups) <= 2, \
             [g.name for g in bpy.data.node_groups]
+
+
+def test_typed_floats_reach_the_engine_as_typed(ldrm):
+    # Blender stores float properties as float32 (0.1 -> 0.10000000149); the engine must get the 0.1 the
+    # artist typed, as the command line would, so the same settings give the same bytes in both.
+    obj = bh.add_point_light("Typed")
+    obj.data.ldrm.flicker, obj.data.ldrm.frequency = 0.1, 2.3
+    obj.data.ldrm_flame.turbulence = 3.3
+    p = ldrm.operators.properties.ldrm_params(obj.data, bpy.context.scene)
+    assert (p.flicker, p.frequency) == (0.1, 2.3)
+    assert ldrm.operators.flame_properties.flame_params(obj.data).turbulence == 3.3
