@@ -15,11 +15,16 @@ def _wrapped(layout, text: str, width: int = 60) -> None:
         col.label(text=line, icon="INFO" if k == 0 else "BLANK1")
 
 
-class DATA_PT_ldrm(bpy.types.Panel):
-    bl_label = "LDRM Fire Light"
+class _LightPanel:
+    """Where every LDRM panel lives: Properties editor, Light (data) tab."""
+
     bl_space_type = "PROPERTIES"
     bl_region_type = "WINDOW"
     bl_context = "data"
+
+
+class DATA_PT_ldrm(_LightPanel, bpy.types.Panel):
+    bl_label = "LDRM Fire Light"
 
     @classmethod
     def poll(cls, context):
@@ -64,13 +69,10 @@ class DATA_PT_ldrm(bpy.types.Panel):
         draw_status(layout, context.light, context.scene)  # frames, size, time; flags an outdated bake
 
 
-class DATA_PT_ldrm_eevee(bpy.types.Panel):
+class DATA_PT_ldrm_eevee(_LightPanel, bpy.types.Panel):
     """EEVEE shows the LDRM as a spot cluster fitted to the map (operators/eevee.py); paper quality levels."""
 
     bl_label = "EEVEE and Paper Settings"
-    bl_space_type = "PROPERTIES"
-    bl_region_type = "WINDOW"
-    bl_context = "data"
     bl_parent_id = "DATA_PT_ldrm"
     bl_options = {"DEFAULT_CLOSED"}
 
@@ -96,13 +98,10 @@ class DATA_PT_ldrm_eevee(bpy.types.Panel):
         layout.operator_menu_enum("ldrm.paper_settings", "quality", icon="PRESET")
 
 
-class DATA_PT_ldrm_flame(bpy.types.Panel):
+class DATA_PT_ldrm_flame(_LightPanel, bpy.types.Panel):
     """Flame sprites on a fan of planes at the light (operators/flame.py), and the light's coupling to them."""
 
     bl_label = "LDRM Flame"
-    bl_space_type = "PROPERTIES"
-    bl_region_type = "WINDOW"
-    bl_context = "data"
     bl_parent_id = "DATA_PT_ldrm"
     bl_options = {"DEFAULT_CLOSED"}
 
@@ -137,13 +136,10 @@ class DATA_PT_ldrm_flame(bpy.types.Panel):
             layout.label(text=f"Baked flame frames {s.baked_first}-{s.baked_last}")
 
 
-class DATA_PT_ldrm_flame_simulation(bpy.types.Panel):
+class DATA_PT_ldrm_flame_simulation(_LightPanel, bpy.types.Panel):
     """Every other flame parameter the chosen model reads (generated from the engine's FlameParams)."""
 
     bl_label = "Simulation"
-    bl_space_type = "PROPERTIES"
-    bl_region_type = "WINDOW"
-    bl_context = "data"
     bl_parent_id = "DATA_PT_ldrm_flame"
     bl_options = {"DEFAULT_CLOSED"}
 

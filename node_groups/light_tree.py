@@ -32,19 +32,20 @@ def _node(tree, name, idname, location):
 OWNER_KEY = "ldrm_light"
 
 
-def _owned(light: bpy.types.Light, attr: str):
-    """``light.ldrm.<attr>`` if it belongs to ``light``, else None (a new one is then made).
+def owned(light: bpy.types.Light, attr: str, settings: str = "ldrm", owner_key: str = OWNER_KEY):
+    """``light.<settings>.<attr>`` if it belongs to ``light``, else None (a new one is then made).
 
-    A duplicated light shares its original's group and image until its first bake; it must get its own rather
-    than retarget the original's. The data block records its owner's name: the owner keeps it, and a light
-    that merely shares it gives it up. An unshared block whose owner was renamed stays with its light.
+    A duplicated light shares its original's group and image (or flame material, mesh, image) until its first
+    bake; it must get its own rather than retarget the original's. The data block records its owner's name
+    under ``owner_key``: the owner keeps it, and a light that merely shares it gives it up. An unshared block
+    whose owner was renamed stays with its light.
     """
-    value = getattr(light.ldrm, attr)
+    value = getattr(getattr(light, settings), attr)
     if value is None:
         return None
-    if value.get(OWNER_KEY) == light.name:
+    if value.get(owner_key) == light.name:
         return value
-    shared = any(other != light and getattr(getattr(other, "ldrm", None), attr, None) == value
+    shared = any(other != light and getattr(getattr(other, settings, None), attr, None) == value
                  for other in bpy.data.lights)
     return None if shared else value
 
@@ -62,7 +63,7 @@ def blend_relative(filepath: str) -> str:
 def ensure_image(light: bpy.types.Light, filepath: str, sequence: bool) -> bpy.types.Image:
     """Get or create the light's map image, pointing at ``filepath`` (stored '//'-relative when possible)."""
     path = blend_relative(filepath)
-    img = _owned(light, "image")
+    img = owned(light, "image")
     if img is None:
         img = bpy.data.images.load(filepath, check_existing=False)
         img.name = f"LDRM {light.name}"
@@ -80,7 +81,7 @@ def attach(light: bpy.types.Light, first_file: str, face_size: int, border: int,
            file_first: int, sequence: bool, interpolation: str = "Linear") -> bpy.types.NodeTree:
     """Make ``light``'s node tree project the cube atlas starting at ``first_file``; returns the light tree."""
     img = ensure_image(light, first_file, sequence)
-    group = projection.ensure_projection_group(_owned(light, "projection"), light.name)
+    group = projection.ensure_projection_group(owned(light, "projection"), light.name)
     group[OWNER_KEY] = light.name
     light.ldrm.projection = group
     projection.configure_projection(group, img, face_size, border, first, count, file_first, sequence,

@@ -105,16 +105,8 @@ def _users(light) -> list:
 
 
 def _owned(light, attr: str):
-    """``light.ldrm_flame.<attr>`` if it belongs to ``light``, else None (a duplicated light shares its
-    original's blocks until its first bake and must then get its own; see node_groups/light_tree._owned)."""
-    value = getattr(light.ldrm_flame, attr)
-    if value is None:
-        return None
-    if value.get(OWNER_KEY) == light.name:
-        return value
-    shared = any(other != light and getattr(getattr(other, "ldrm_flame", None), attr, None) == value
-                 for other in bpy.data.lights)
-    return None if shared else value
+    """``light.ldrm_flame.<attr>`` if it belongs to ``light``, else None (node_groups/light_tree.owned)."""
+    return light_tree.owned(light, attr, "ldrm_flame", OWNER_KEY)
 
 
 def ensure_image(light, first_file: str, file_format: str) -> bpy.types.Image:
