@@ -147,3 +147,32 @@ def test_the_panels_say_what_auto_size_chose(ldrm, tmp_path):
     assert "Auto Size: " in text and s.auto_size_info.split(":")[0] in text     # "<size> texels"
     props, text = _draw(ldrm.ui.DATA_PT_ldrm_flame, obj.data, scene)
     assert "auto_size" in props and "Auto Size: 72 x 144 px: the flame is 142 px tall on screen" in text
+
+
+ALPHA_EDGE = 0.5           # the sprite's opaque part (alpha_gain 2: heat >= 0.25)
+EXTENT_TOL_PX = 2.0        # rendered vs predicted height of that part: pixel filter and row rounding
+
+
+def test_the_rendered_flame_is_as_tall_as_auto_size_measured(ldrm, tmp_path):
+    """Cycles draws the sprite's opaque part as tall as Auto Size's screen height predicts (one plane facing the
+    camera, transparent film)."""
+    import numpy as np
+
+    scene, obj, cam = _scene(tmp_path, distance=0.75)   # 94.8 px on screen
+    obj.data.ldrm_flame.planes = 1
+    scene.cycles.samples, scene.cycles.filter_width = 4, 0.01
+    scene.render.film_transparent = True
+    assert bpy.ops.ldrm.bake_flame() == {"FINISHED"}
+    a = _manifest(tmp_path)["auto_size"]
+    sprite = read_image(tmp_path / "flame" / "flame_0001.exr")[..., 3]
+    rows = np.nonzero((sprite > ALPHA_EDGE).any(axis=1))[0]
+    expected = (rows[-1] - rows[0] + 1) / sprite.shape[0] * a["screen_px"]
+    st = scene.render.image_settings
+    st.file_format, st.color_mode, st.color_depth = "OPEN_EXR", "RGBA", "32"
+    scene.render.filepath = str(tmp_path / "render.exr")
+    bpy.ops.render.render(write_still=True)
+    alpha = read_image(tmp_path / "render.exr")[..., 3]
+    got_rows = np.nonzero((alpha > ALPHA_EDGE).any(axis=1))[0]
+    got = got_rows[-1] - got_rows[0] + 1
+    print(f"opaque part: rendered {got} px tall, predicted {expected:.1f} px (lattice {a['size']})")
+    assert abs(got - expected) <= EXTENT_TOL_PX
