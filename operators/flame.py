@@ -7,7 +7,10 @@ a 3D look" while the LDRM does the lighting. Here:
   with a progress bar and Esc cancels it, keeping the previous bake (the engine's staging-folder swap).
 * :func:`build_fan` gives every object that uses the light N planes, children of the light object, each turned
   180/N degrees about the world vertical from the last, all showing one mesh (one rectangle) with one material
-  per light that plays the sequence: ``Emission(colour = sprite RGB x strength) + Transparent(1 - alpha)``.
+  per light that plays the sequence: ``Emission(colour = sprite RGB x light colour, strength) +
+  Transparent(1 - alpha)``. The light colour comes in through three 'Averaged Value' drivers (single
+  properties, no Python expression: they work with auto-run off), so a green light gives a green flame and a
+  colour change shows at once; *Tint with Light Colour* off leaves the sprite as baked.
   The EXR is premultiplied, so its RGB is the emission as it is and alpha only says how much of what is
   behind shows through (the image is read channel-packed, so Blender neither divides nor multiplies by alpha);
   a straight-alpha PNG's colour is multiplied by its alpha first. Everything is get-or-create: re-running
@@ -47,7 +50,7 @@ COLLECTION_TAG = "ldrm_flames"
 OWNER_KEY = "ldrm_flame_light"       # on the material, image and mesh: the light they belong to
 ACTION_TAG = "ldrm_flame_action"
 VERSION_KEY = "ldrm_version"
-MATERIAL_VERSION = 1
+MATERIAL_VERSION = 2                 # 2: the Light Colour tint
 GROUP = "LDRM Flame Coupling"        # F-curve group of the coupling keys
 # EEVEE 5.0 needs a transparent render method for the sprite's alpha. 'BLENDED' composites it smoothly at any
 # sample count and writes it to the film's alpha; 'DITHERED' converges only with many samples (measured on a
@@ -55,8 +58,9 @@ GROUP = "LDRM Flame Coupling"        # F-curve group of the coupling keys
 # Blended surfaces are sorted per object (the fan's planes share an origin, so crossing planes composite in
 # object order where both are partly transparent; the opaque core and the sums are unaffected).
 RENDER_METHOD = "BLENDED"
-N_TEX, N_PREMUL, N_EMIT, N_ONE_MINUS, N_TRANSP, N_ADD, N_OUT = (
-    "Flame Sprite", "Premultiply", "Flame Emission", "One Minus Alpha", "See Through", "Add", "Material Output")
+N_TEX, N_PREMUL, N_TINT, N_EMIT, N_ONE_MINUS, N_TRANSP, N_ADD, N_OUT = (
+    "Flame Sprite", "Premultiply", "Light Colour", "Flame Emission", "One Minus Alpha", "See Through", "Add",
+    "Material Output")
 
 
 # ----- where the frames go ------------------------------------------------------------------------------------
@@ -148,6 +152,9 @@ def _build_material(mat) -> None:
     tex.extension = "EXTEND"
     premul = _node(tree, N_PREMUL, "ShaderNodeVectorMath", (-400, 100))
     premul.operation = "MULTIPLY"
+    tint = _node(tree, N_TINT, "ShaderNodeVectorMath", (-300, 100))
+    tint.operation = "MULTIPLY"
+    tint.inputs[1].default_value = (1.0, 1.0, 1.0)
     emit = _node(tree, N_EMIT, "ShaderNodeEmission", (-200, 100))
     inv = _node(tree, N_ONE_MINUS, "ShaderNodeMath", (-400, -150))
     inv.operation = "SUBTRACT"
@@ -159,7 +166,8 @@ def _build_material(mat) -> None:
     out.target = "ALL"
     links = tree.links
     links.new(tex.outputs["Color"], premul.inputs[0])
-    links.new(premul.outputs["Vector"], emit.inputs["Color"])
+    links.new(premul.outputs["Vector"], tint.inputs[0])
+    links.new(tint.outputs["Vector"], emit.inputs["Color"])
     links.new(tex.outputs["Alpha"], inv.inputs[1])
     links.new(inv.outputs["Value"], transp.inputs["Color"])
     links.new(emit.outputs["Emission"], add.inputs[0])
@@ -176,7 +184,7 @@ def ensure_material(light) -> bpy.types.Material:
         if mat.node_tree is None:  # Blender < 5.0
             mat.use_nodes = True
     if int(mat.get(VERSION_KEY, 0)) != MATERIAL_VERSION or any(
-            n not in mat.node_tree.nodes for n in (N_TEX, N_PREMUL, N_EMIT, N_TRANSP, N_OUT)):
+            n not in mat.node_tree.nodes for n in (N_TEX, N_PREMUL, N_TINT, N_EMIT, N_TRANSP, N_OUT)):
         image = mat.node_tree.nodes[N_TEX].image if N_TEX in mat.node_tree.nodes else None
         _build_material(mat)
         mat.node_tree.nodes[N_TEX].image = image
@@ -191,6 +199,29 @@ def ensure_material(light) -> bpy.types.Material:
     mat.diffuse_color = (1.0, 0.45, 0.1, 0.6)  # solid-mode viewport colour
     light.ldrm_flame.material = mat
     return mat
+
+
+def set_tint(mat, light) -> None:
+    """The sprite's colour times the light's colour (Tint with Light Colour), or as baked.
+
+    Each channel of the tint is an 'Averaged Value' driver reading ``light.color[i]``: a single-property driver,
+    no Python expression, so it works in files opened with auto-run off and follows colour changes live."""
+    tree = mat.node_tree
+    sock = tree.nodes[N_TINT].inputs[1]
+    path = sock.path_from_id("default_value")
+    for i in range(3):
+        tree.driver_remove(path, i)
+    if not light.ldrm_flame.tint_with_light:
+        sock.default_value = (1.0, 1.0, 1.0)
+        return
+    for i in range(3):
+        drv = tree.driver_add(path, i).driver
+        drv.type = "AVERAGE"
+        var = drv.variables.new()
+        var.name, var.type = "colour", "SINGLE_PROP"
+        var.targets[0].id_type = "LIGHT"
+        var.targets[0].id = light
+        var.targets[0].data_path = f"color[{i}]"
 
 
 def configure_material(mat, image, first: int, count: int, strength: float, file_format: str) -> None:
@@ -449,6 +480,12 @@ def on_strength(light, scene) -> None:
         mat.node_tree.nodes[N_EMIT].inputs["Strength"].default_value = light.ldrm_flame.strength
 
 
+def on_tint(light, scene) -> None:
+    mat = light.ldrm_flame.material
+    if mat is not None and N_TINT in mat.node_tree.nodes:
+        set_tint(mat, light)
+
+
 def on_geometry(light, scene) -> None:
     if light.ldrm_flame.mesh is not None:
         ensure_mesh(light)
@@ -512,6 +549,7 @@ def show_flame(obj, scene, folder: str, manifest: dict, file_format: str) -> dic
     mat = ensure_material(light)
     img = ensure_image(light, os.path.join(folder, frame_file(pattern, first)), file_format)
     configure_material(mat, img, first, last - first + 1, s.strength, file_format)
+    set_tint(mat, light)
     ensure_mesh(light, aspect=p["width"] / p["height"], source_y=p["source_y"])
     s.enabled = True
     s.baked_first, s.baked_last = first, last

@@ -74,6 +74,10 @@ class LdrmFlameSettings(bpy.types.PropertyGroup):
             name="Emission Strength", default=1.0, min=0.0, soft_max=20.0, update=_update("on_strength"),
             description="Multiplies the sprite's baked emission as the camera sees it (the fan lights nothing: "
                         "the light itself does)"),
+        "tint_with_light": BoolProperty(
+            name="Tint with Light Colour", default=True, update=_update("on_tint"),
+            description="Multiply the sprite's colour by the light's colour, live (a white light shows the "
+                        "flame as baked; a green light, e.g. the Magic Flame preset, a green flame)"),
         "cast_shadow": BoolProperty(
             name="Cast Shadow", default=False, update=_update("on_shadow"),
             description="Let the fan cast shadows. Off by default: the fan sits at the light and would shadow "

@@ -222,6 +222,38 @@ def test_fan_renders_the_sprite_in_cycles(ldrm, tmp_path):
     _region_checks(_render_rgba(tmp_path / "cycles3.exr", 2), ref[..., 3], "Cycles, 3 planes")
 
 
+TINT = (0.25, 1.0, 0.45)  # the Magic Flame preset's light colour
+
+
+def test_the_sprite_takes_the_lights_colour_live_and_with_auto_run_off(ldrm, tmp_path):
+    scene, obj = _scene(tmp_path, planes=2)
+    obj.data.color = TINT
+    assert bpy.ops.ldrm.bake_flame() == {"FINISHED"}
+    _front_view(scene, obj.data)
+    ref = _canvas(tmp_path / "flame" / "flame_0002.exr")
+    want = ref[..., :3] * np.array(TINT)
+
+    def err(img, rgb):
+        return max(np.abs(img[..., :3] - rgb).max(), np.abs(img[..., 3] - ref[..., 3]).max())
+
+    tinted = err(_render_rgba(tmp_path / "tint.exr", 2), want)
+    obj.data.color = (1.0, 1.0, 1.0)                       # a live change, no re-bake
+    white = err(_render_rgba(tmp_path / "white.exr", 2), ref[..., :3])
+    obj.data.color = TINT
+    obj.data.ldrm_flame.tint_with_light = False
+    untinted = err(_render_rgba(tmp_path / "off.exr", 2), ref[..., :3])
+    obj.data.ldrm_flame.tint_with_light = True
+    # The tint is an 'Averaged Value' driver (no Python): it must work in a file opened with auto-run off.
+    path = tmp_path / "tint.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    bpy.ops.wm.open_mainfile(filepath=str(path), use_scripts=False)
+    reopened = err(_render_rgba(tmp_path / "reopened.exr", 2), want)
+    print(f"max |render - sprite x light colour|: tinted {tinted:.4f}, white light {white:.4f}, tint off "
+          f"{untinted:.4f}, reopened with auto-run off {reopened:.4f}")
+    assert max(tinted, white, untinted, reopened) < CYCLES_EXACT_TOL
+    assert err(_render_rgba(tmp_path / "check.exr", 2), ref[..., :3]) > 10 * CYCLES_EXACT_TOL  # it is tinted
+
+
 def test_png_sprites_are_premultiplied_in_the_material(ldrm, tmp_path):
     from ldrm_addon.flame import FlameSequence, flame_rgba
 
