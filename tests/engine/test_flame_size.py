@@ -139,3 +139,21 @@ def test_cli_lattice_height_bakes_the_rescaled_flame(tmp_path):
     assert got == pytest.approx(want) and (got["width"], got["height"]) == (64, 128)
     r = run("--out", tmp_path / "b", "--model", "lbm", "--lattice-height", 8)  # tau - 1/2: 0.005 / 8 < 0.001
     assert r.returncode == 2 and "use" in r.stderr and "px or more" in r.stderr
+
+
+def test_the_coarsest_rescaled_lbm_runs_stably_at_its_limit():
+    """At min_height the rescaled LBM sits next to its stability limit (tau just above 0.501): 3,000 steps with
+    the source forced to full heat stay finite and bounded."""
+    from ldrm_addon.flame import LbmFire
+
+    q = dataclasses.replace(rescale(LBM, min_height(LBM)), lbm_source_rate=1.0)
+    assert lbm.TAU_MIN <= q.lbm_tau < lbm.TAU_MIN + 5e-4
+    fire = LbmFire(q)
+    fire.advance(3000)
+    t = fire.solver.temperature()
+    ux, uy = fire.solver.velocity()
+    speed = np.sqrt(ux ** 2 + uy ** 2)
+    print(f"tau {q.lbm_tau:.5f}: T in [{t.min():.3f}, {t.max():.3f}], max |u| {speed.max():.3f}")
+    assert np.isfinite(t).all() and np.isfinite(speed).all()
+    assert -0.5 <= t.min() and t.max() <= 1.5 and speed.max() <= 0.35
+    assert fire.image().max() > 0.5  # and it is a flame, not a dead field
