@@ -45,7 +45,9 @@ def _round_up(x: float, step: int = HEIGHT_STEP) -> int:
     return int(step * math.ceil(x / step - 1e-9))
 
 
-def _steps(design: int, k: float) -> int:
+def _steps(design: int, k: float, up: bool = False) -> int:
+    if up:
+        return max(1, int(math.ceil(design * k - 1e-9)))
     return max(1, int(math.floor(design * k + 0.5)))  # half up (round() would take 4.5 to 4)
 
 
@@ -74,7 +76,9 @@ def _rescaled(p: FlameParams, height: int) -> FlameParams | None:
         s = _steps(p.steps_per_frame, k)
         changes.update(steps_per_frame=s, life=p.life ** (1.0 / k))
     else:
-        s = _steps(p.lbm_steps_per_frame, k)
+        # Steps round up, so the lattice speed, which absorbs the rounding, only ever falls (the default
+        # lbm_speed is already the solver's maximum).
+        s = _steps(p.lbm_steps_per_frame, k, up=True)
         r = p.lbm_steps_per_frame / s            # new steps per old step, inverted: dt' / dt
         speed = p.lbm_speed * k * r              # u dt / dx, in cells per step
         coeff = k * k * r                        # nu dt / dx^2
@@ -92,7 +96,8 @@ def _rescaled(p: FlameParams, height: int) -> FlameParams | None:
 
 def min_height(params: FlameParams) -> int:
     """The smallest lattice height (a multiple of 8) on which ``params`` is still the same flame: one step per
-    frame at least (fewer would make the flame rise faster), and for the LBM tau and diffusivity within range."""
+    frame at least (fewer would make the flame rise faster), and for the LBM a relaxation time of at least
+    TAU_MIN."""
     p = params
     steps = p.steps_per_frame if p.model == "classic" else p.lbm_steps_per_frame
     h = p.height / steps                                     # k >= 1 / steps
@@ -100,7 +105,7 @@ def min_height(params: FlameParams) -> int:
         # with exact step scaling the viscosity scales by k: k >= (TAU_MIN - 1/2) / (tau - 1/2)
         h = max(h, p.height * (_lbm.TAU_MIN - 0.5) / (p.lbm_tau - 0.5))
     h = max(MIN_HEIGHT, _round_up(h))
-    # rounding the steps can still push an LBM coefficient under its limit: walk up to the first that works
+    # rounding the steps up lowers the viscosity a little more: walk up to the first height that works
     while p.model == "lbm" and h < p.height and _rescaled(p, h) is None:
         h += HEIGHT_STEP
     return min(h, max(p.height, MIN_HEIGHT))

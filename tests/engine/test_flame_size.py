@@ -53,7 +53,7 @@ def test_lbm_rescale_keeps_mach_reynolds_peclet_and_rates_per_frame(k):
 def test_lbm_too_coarse_for_its_viscosity_is_refused_with_the_height_that_works():
     floor = min_height(LBM)
     # tau - 1/2 = 0.005 at 256 px falls under the 0.001 limit below 256 / 5 = 51.2 px; at 56 px the steps round
-    # from 5.25 to 5, which pushes the lattice speed to 0.21 > 0.2: 64 px is the first that works
+    # up from 5.25 to 6, which lowers tau - 1/2 to 0.00096: 64 px is the first that works
     assert floor == 64 and rescale(LBM, floor).lbm_diffusivity == lbm.KAPPA_MIN
     rescale(LBM, floor)
     with pytest.raises(ParameterError, match=f"use {floor} px or more"):
@@ -157,3 +157,14 @@ def test_the_coarsest_rescaled_lbm_runs_stably_at_its_limit():
     assert np.isfinite(t).all() and np.isfinite(speed).all()
     assert -0.5 <= t.min() and t.max() <= 1.5 and speed.max() <= 0.35
     assert fire.image().max() > 0.5  # and it is a flame, not a dead field
+
+
+@pytest.mark.parametrize("model", ["classic", "lbm"])
+def test_every_height_from_the_floor_to_the_cap_works(model):
+    # The default LBM speed is the solver's maximum: a lattice whose steps rounded down would exceed it.
+    design = LBM if model == "lbm" else TORCH
+    for h in range(min_height(design), MAX_HEIGHT + 1, 8):
+        q = rescale(design, h)
+        assert q.height == h and q.frame_steps >= 1
+        if model == "lbm":
+            assert q.lbm_speed <= lbm.U_MAX and q.lbm_tau >= lbm.TAU_MIN
