@@ -111,17 +111,18 @@ def min_height(params: FlameParams) -> int:
     return min(h, max(p.height, MIN_HEIGHT))
 
 
-def choose_height(params: FlameParams, screen_px: float | None, oversample: float = 1.0) -> tuple[int, dict]:
+def choose_height(params: FlameParams, screen_px: float | None, oversample: float = 1.0,
+                  unseen: str = "the camera does not see the flame") -> tuple[int, dict]:
     """The lattice height for a sprite that is ``screen_px`` camera pixels tall (its largest over the frame
     range; None if the camera never sees it). Returns (height, reasons): one lattice cell per camera pixel times
     ``oversample`` (finer cells cannot change a pixel), within [min_height, MAX_HEIGHT]; unseen sprites keep
-    their design height."""
+    their design height (``unseen`` says why, for the summary)."""
     p = params
     oversample = validate.finite("oversample", oversample, 0.25, 8.0)
     floor = min_height(p)
     reasons = {"design_size": [p.width, p.height], "min_height": floor, "oversample": oversample}
     if screen_px is None:
-        h, reasons["limited_by"] = p.height, "not seen"
+        h, reasons["limited_by"], reasons["unseen"] = p.height, "not seen", unseen
     else:
         screen_px = validate.finite("sprite height on screen", screen_px, 0.0, 1e7)
         reasons["screen_px"] = round(screen_px, 3)
@@ -143,7 +144,7 @@ def _summary(r: dict, p: FlameParams) -> str:
     s = f"{w} x {h} px: "
     why = r["limited_by"]
     if why == "not seen":
-        return s + "the camera does not see the flame, so it keeps its design size"
+        return s + f"{r['unseen']}, so the flame keeps its design size"
     shown = f"the flame is {r['screen_px']:.0f} px tall on screen"
     if why == "screen":
         return s + f"{shown}, so finer cells would not show"

@@ -96,8 +96,8 @@ def flame_screen_px(light_obj, scene, aspect: float, source_y: float, frames=Non
     the scene's range), or None without a camera or when the camera never sees the sprite. The scene is put
     back on its current frame afterwards."""
     cam = scene.camera
-    if cam is None or cam.type != "CAMERA":
-        return None
+    if cam is None or cam.type != "CAMERA" or cam.data.type == "PANO":
+        return None  # no camera, or a panorama: no simple pixel size; the flame keeps its design size
     from bpy_extras.object_utils import world_to_camera_view
     from mathutils import Vector
 
@@ -152,7 +152,14 @@ def resolve_flame_params(obj, scene):
         s.auto_size_info = ""
         return design, None
     px = flame_screen_px(obj, scene, design.width / design.height, design.source_y)
-    height, reasons = choose_height(design, px)
+    cam = scene.camera
+    if cam is None or cam.type != "CAMERA":
+        unseen = "the scene has no camera"
+    elif cam.data.type == "PANO":
+        unseen = "a panoramic camera has no single pixel size"
+    else:
+        unseen = "the camera does not see the flame"
+    height, reasons = choose_height(design, px, unseen=unseen)
     reasons["design_parameters"] = design.to_dict()
     s.auto_size_info = reasons["summary"]
     return rescale(design, height), reasons

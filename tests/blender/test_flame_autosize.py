@@ -71,6 +71,11 @@ def test_far_flames_stop_at_the_models_floor_and_unseen_ones_keep_the_design(ldr
     assert bpy.ops.ldrm.bake_flame() == {"FINISHED"}
     a = _manifest(tmp_path)["auto_size"]
     assert a["limited_by"] == "not seen" and a["size"] == list(DESIGN) and "screen_px" not in a
+    cam.rotation_euler.z, cam.location.y = 0.0, -0.5           # close, but a panorama: no pixel size to follow
+    cam.data.type = "PANO"
+    assert bpy.ops.ldrm.bake_flame() == {"FINISHED"}
+    a = _manifest(tmp_path)["auto_size"]
+    assert a["limited_by"] == "not seen" and a["summary"].startswith("64 x 128 px: a panoramic camera")
 
 
 def test_an_animated_camera_gets_its_closest_frame(ldrm, tmp_path):
