@@ -175,7 +175,13 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("rest", nargs=argparse.REMAINDER, help="FILE.blend and the batch options")
     s.set_defaults(func=_cmd_bake_scene)
     r = sub.add_parser("report", help="speed against error: time per frame and lookup error per cube size and "
-                                      "octave count, as a table, CSV, Markdown and a PNG plot")
+                                      "octave count, and flame lattice size against time and error, as tables, "
+                                      "CSV, Markdown and PNG plots",
+                       description="Speed against error. LDRM: bake time per frame against the atlas lookup error "
+                                   "(max and RMS, relative to the radiance range) per cube size and octave count. "
+                                   "Flames: time per frame against the error of the flame's shape and flicker "
+                                   "relative to a 4x finer lattice, with a re-seeded reference as noise floor. "
+                                   "Sizes over LDRM_MAX_MEMORY_GB are listed as not measured.")
     r.add_argument("--out", default="out/report", metavar="DIR", help="where the CSV, Markdown and PNG go "
                                                                       "(default out/report)")
     r.add_argument("--quick", action="store_true", help="fewer sizes and samples (seconds instead of minutes)")
