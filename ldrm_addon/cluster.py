@@ -33,6 +33,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import cached_property
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -112,9 +114,22 @@ def nnls_gram(G: NDArray, h: NDArray, passive: NDArray | None = None, tol: float
     eps = tol * scale
     P = np.zeros(n, dtype=bool) if passive is None else np.array(passive, dtype=bool)
     x = np.zeros(n)
-    if P.any():  # warm start: solve on the guessed set, then drop what went negative (step 12-13 of NNLS)
-        x = _feasible(G, h, P, x)
-        P &= x > 0
+    if P.any():
+        # Warm start: solve on the guessed set and drop what is not positive until the rest is, which gives a
+        # feasible start with P = {x > 0}, the invariant of the main loop.
+        for _ in range(n):
+            idx = np.flatnonzero(P)
+            if not idx.size:
+                break
+            z = np.zeros(n)
+            z[idx] = np.linalg.solve(G[np.ix_(idx, idx)], h[idx])
+            bad = P & (z <= 0.0)
+            if not bad.any():
+                x = z
+                break
+            P &= ~bad
+        else:
+            P[:] = False
     max_iter = 3 * n + 10 if max_iter is None else max_iter
     for _ in range(max_iter):
         w = h - G @ x  # negative gradient
@@ -139,7 +154,10 @@ def _feasible(G: NDArray, h: NDArray, P: NDArray, x: NDArray) -> NDArray:
         bad = P & (z <= 0.0)
         if not bad.any():
             return z
-        alpha = float(np.min(x[bad] / (x[bad] - z[bad])))
+        # step back to the first component that reaches 0 (x > 0 there; a component that joined at 0 with
+        # z <= 0 stops the step at once)
+        xb, denom = x[bad], x[bad] - z[bad]
+        alpha = float(np.min(np.where(denom > 0.0, xb / np.where(denom > 0.0, denom, 1.0), 0.0)))
         x = x + alpha * (z - x)
         P &= x > 1e-15 * max(1.0, float(x.max(initial=0.0)))
         x[~P] = 0.0
@@ -242,19 +260,49 @@ class ClusterFit:
     # Tikhonov term relative to the mean diagonal of G: keeps the normal equations well conditioned where cones
     # overlap much; 1e-6 moves the measured correlation by < 1e-3.
     RIDGE = 1e-6
+    #: Fit texels per spot spacing: the map is area-averaged onto a cube of faces this many times finer than the
+    #: spots' spacing (at least FIT_MIN_SIZE texels) before the fit; the cones are smooth at that scale, so finer
+    #: texels only cost time and memory (a 1024-texel map would need a 6.5 GB basis at full resolution).
+    FIT_TEXELS_PER_SPACING = 6
+    FIT_MIN_SIZE = 32
 
-    def __init__(self, cluster: SpotCluster, layout: CubeLayout):
+    def __init__(self, cluster: SpotCluster, layout: CubeLayout, fit_size: int | None = None):
+        """``fit_size``: face size the fit works at (default: FIT_TEXELS_PER_SPACING texels per spot spacing,
+        at least FIT_MIN_SIZE; never more than the map's own)."""
         self.cluster, self.layout = cluster, layout
         w = layout.solid_angle_weights()
         self._mask = w > 0
-        self._omega = w[self._mask]
-        self._B = cluster.basis(layout.texel_directions()[self._mask])  # (texels, N)
+        self._omega_fine = w[self._mask]
+        if fit_size is None:
+            need = int(math.ceil(self.FIT_TEXELS_PER_SPACING * (math.pi / 2) / cluster.spacing))
+            fit_size = max(self.FIT_MIN_SIZE, need)
+        self.fit_size = min(layout.size, validate.integer("fit size", fit_size, 1, 4096))
+        if self.fit_size < layout.size:
+            # Area-weighted box filter onto a coarse cube: each map texel adds its solid angle to the coarse
+            # texel that holds its centre direction.
+            coarse = CubeLayout(self.fit_size, 0)
+            ix, iy = coarse.direction_to_texel(layout.texel_directions()[self._mask])
+            n = coarse.width * coarse.height
+            self._bin = iy * coarse.width + ix
+            omega = np.bincount(self._bin, weights=self._omega_fine, minlength=n)
+            used = omega > 0
+            remap = np.cumsum(used) - 1                       # coarse texel -> row of the fit
+            self._bin = remap[self._bin]
+            self._omega = omega[used]
+            dirs = coarse.texel_directions().reshape(-1, 3)[used]
+        else:
+            self._bin = None
+            self._omega = self._omega_fine
+            dirs = layout.texel_directions()[self._mask]
+        self._B = cluster.basis(dirs)  # (fit texels, N)
         G = self._B.T @ (self._B * self._omega[:, None])
         G += self.RIDGE * np.trace(G) / cluster.count * np.eye(cluster.count)
         self._G = G
         self._passive = [None, None, None]
+        self._B_fine = None
 
     def _target(self, atlas: ArrayLike) -> NDArray[np.float64]:
+        """The map's interior texels (texels, 3), float64, non-negative."""
         a = np.asarray(atlas)
         if a.shape[:2] != (self.layout.height, self.layout.width) or a.ndim != 3 or a.shape[2] < 3:
             raise ParameterError(f"the map is {a.shape[1] if a.ndim > 1 else '?'} x {a.shape[0]} with shape "
@@ -265,30 +313,44 @@ class ClusterFit:
             raise ParameterError("the map has NaN or infinite pixels; re-bake it")
         return np.maximum(t, 0.0)
 
+    def _weighted_target(self, atlas: ArrayLike) -> NDArray[np.float64]:
+        """Solid angle x radiance per fit texel (fit texels, 3): the map integrated over each fit texel."""
+        t = self._target(atlas)
+        if self._bin is None:
+            return self._omega[:, None] * t
+        wt = self._omega_fine[:, None] * t
+        return np.stack([np.bincount(self._bin, weights=wt[:, c], minlength=len(self._omega))
+                         for c in range(3)], axis=1)
+
     def solve(self, atlas: ArrayLike) -> NDArray[np.float64]:
         """Non-negative RGB powers (count, 3) of the spots, in units of the point light's power, for one atlas
         frame (height, width, 3). Consecutive calls warm-start from the previous frame."""
-        t = self._target(atlas)
-        H = self._B.T @ (self._omega[:, None] * t)
+        H = self._B.T @ self._weighted_target(atlas)
         out = np.zeros((self.cluster.count, 3))
         for c in range(3):
             out[:, c], self._passive[c] = nnls_gram(self._G, H[:, c], self._passive[c])
         return out
 
     def fitted(self, weights: ArrayLike) -> NDArray[np.float64]:
-        """The cluster's radiance at every interior atlas texel (texels, 3), in :meth:`solve`'s units."""
-        return self._B @ np.asarray(weights, dtype=np.float64)
+        """The cluster's radiance at every interior texel of the map (texels, 3), in :meth:`solve`'s units (a
+        diagnostic: at the map's full resolution, whatever resolution the fit works at)."""
+        if self._bin is None:
+            return self._B @ np.asarray(weights, dtype=np.float64)
+        if self._B_fine is None:
+            self._B_fine = self.cluster.basis(self.layout.texel_directions()[self._mask])
+        return self._B_fine @ np.asarray(weights, dtype=np.float64)
 
     def correlation(self, atlas: ArrayLike, weights: ArrayLike) -> float:
         """Solid-angle-weighted correlation of the luminance of the fit and of the map over the sphere."""
         t = self._target(atlas)
-        return weighted_correlation(t @ LUMINANCE_REC709, self.fitted(weights) @ LUMINANCE_REC709, self._omega)
+        return weighted_correlation(t @ LUMINANCE_REC709, self.fitted(weights) @ LUMINANCE_REC709,
+                                    self._omega_fine)
 
     def mean_ratio(self, atlas: ArrayLike, weights: ArrayLike) -> float:
         """Mean luminance of the fit over that of the map (energy kept by the fit; 1 is exact)."""
         t = self._target(atlas) @ LUMINANCE_REC709
         f = self.fitted(weights) @ LUMINANCE_REC709
-        return float(np.sum(self._omega * f) / np.sum(self._omega * t))
+        return float(np.sum(self._omega_fine * f) / np.sum(self._omega_fine * t))
 
 
 def fit_correlation(params, cluster: SpotCluster, frames=(1, 24, 48)) -> tuple[float, float]:

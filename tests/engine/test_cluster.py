@@ -224,3 +224,26 @@ def test_weighted_correlation():
     assert weighted_correlation(a, [1.0, 2.0, 3.0, -50.0], [1, 1, 1, 0]) == pytest.approx(1.0)
     with pytest.raises(ParameterError):
         weighted_correlation(a, np.ones(4))
+
+
+def test_the_fit_works_on_an_area_averaged_map_and_matches_the_full_resolution_fit():
+    """A 96-texel map is fitted on 32-texel faces (6 fit texels per spot spacing at 128 spots): the spot powers
+    stay within 3 % of a fit at full resolution and the sphere correlation within 0.002 (measured at 152 texels:
+    1.5 % and 0.0002)."""
+    import warnings
+
+    from ldrm_addon.ldrm import LdrmGenerator
+    from ldrm_addon.params import LdrmParams
+
+    gen = LdrmGenerator(LdrmParams(size=96))
+    fit = ClusterFit(SpotCluster(DEFAULT_COUNT), gen.layout)
+    assert fit.fit_size == 32
+    full = ClusterFit(SpotCluster(DEFAULT_COUNT), gen.layout, fit_size=96)      # the full-resolution fit
+    assert full.fit_size == 96
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")                                        # no 0/0 in the NNLS steps
+        for f in (1, 12, 24):
+            a = gen.frame(f)
+            w, wf = fit.solve(a), full.solve(a)
+            assert np.abs(w - wf).max() <= 0.03 * wf.max()
+            assert abs(fit.correlation(a, w) - full.correlation(a, wf)) < 0.002
