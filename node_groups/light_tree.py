@@ -17,16 +17,21 @@ from . import projection
 N_COORD, N_PROJ, N_EMIT, N_OUT = "LDRM Direction", "LDRM Projection", "Emission", "Light Output"
 
 
-def _node(tree, name, idname, location):
-    node = tree.nodes.get(name)
-    if node is not None and node.bl_idname != idname:
-        tree.nodes.remove(node)
-        node = None
-    if node is None:
-        node = tree.nodes.new(idname)
-        node.name = name
-        node.location = location
-    return node
+def node(tree, name, idname, location, label: bool = False):
+    """Get or create the node ``name`` of type ``idname`` in ``tree`` (a node of another type under that name is
+    replaced); ``label`` shows the name on the node too."""
+    n = tree.nodes.get(name)
+    if n is not None and n.bl_idname != idname:
+        tree.nodes.remove(n)
+        n = None
+    if n is None:
+        n = tree.nodes.new(idname)
+        n.name = name
+        if label:
+            n.label = name
+        n.location = location
+    return n
+
 
 
 OWNER_KEY = "ldrm_light"
@@ -88,11 +93,11 @@ def attach(light: bpy.types.Light, first_file: str, face_size: int, border: int,
                                     interpolation)
     light.use_nodes = True
     tree = light.node_tree
-    coord = _node(tree, N_COORD, "ShaderNodeTexCoord", (-600, 0))
-    proj = _node(tree, N_PROJ, "ShaderNodeGroup", (-350, 0))
+    coord = node(tree, N_COORD, "ShaderNodeTexCoord", (-600, 0))
+    proj = node(tree, N_PROJ, "ShaderNodeGroup", (-350, 0))
     proj.node_tree = group
-    emit = _node(tree, N_EMIT, "ShaderNodeEmission", (-100, 0))
-    out = _node(tree, N_OUT, "ShaderNodeOutputLight", (150, 0))
+    emit = node(tree, N_EMIT, "ShaderNodeEmission", (-100, 0))
+    out = node(tree, N_OUT, "ShaderNodeOutputLight", (150, 0))
     out.is_active_output = True
     tree.links.new(coord.outputs["Normal"], proj.inputs["Direction"])
     tree.links.new(proj.outputs["Color"], emit.inputs["Color"])

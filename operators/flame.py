@@ -133,15 +133,7 @@ def ensure_image(light, first_file: str, file_format: str) -> bpy.types.Image:
 
 
 def _node(tree, name, idname, location):
-    node = tree.nodes.get(name)
-    if node is not None and node.bl_idname != idname:
-        tree.nodes.remove(node)
-        node = None
-    if node is None:
-        node = tree.nodes.new(idname)
-        node.name = node.label = name
-        node.location = location
-    return node
+    return light_tree.node(tree, name, idname, location, label=True)
 
 
 def _build_material(mat) -> None:
