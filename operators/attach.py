@@ -18,7 +18,7 @@ from ..ldrm_addon.bake import MANIFEST, load_manifest
 from ..ldrm_addon.cubemap import CubeLayout
 from ..ldrm_addon.errors import BakeIOError, LdrmError, ParameterError
 from ..node_groups import light_tree
-from .common import active_point_light, is_point_light
+from .common import PointLightPoll, active_point_light
 
 _NUMBERED = re.compile(r"^(.*?)(\d+)(\.[A-Za-z0-9]+)$")
 
@@ -91,7 +91,7 @@ def attach_file(light, filepath: str, mode: str = "AUTO", border: int = 1) -> di
     return {"size": layout.size, "border": layout.border, "first": first, "last": last, "sequence": sequence}
 
 
-class LDRM_OT_attach(bpy.types.Operator):
+class LDRM_OT_attach(PointLightPoll, bpy.types.Operator):
     """Project an existing cube-map atlas (an image or sequence in ldrm's 3 x 2 layout) from the light"""
 
     bl_idname = "ldrm.attach"
@@ -109,13 +109,6 @@ class LDRM_OT_attach(bpy.types.Operator):
                               ("SEQUENCE", "Sequence", "Play the numbered files beside this one")])
     border: IntProperty(name="Border", default=1, min=0, max=8,
                         description="Texels around each face in the atlas (used when there is no manifest)")
-
-    @classmethod
-    def poll(cls, context):
-        if not is_point_light(context.active_object):
-            cls.poll_message_set("Select a point light")
-            return False
-        return True
 
     def invoke(self, context, event):
         context.window_manager.fileselect_add(self)

@@ -68,6 +68,17 @@ def scene_frames(scene) -> tuple[int, int]:
     return scene.frame_start, scene.frame_end
 
 
+class PointLightPoll:
+    """``poll`` of the operators that act on the active point light."""
+
+    @classmethod
+    def poll(cls, context):
+        if not is_point_light(context.active_object):
+            cls.poll_message_set("Select a point light")
+            return False
+        return True
+
+
 class ModalBake:
     """``execute`` (runs to the end: scripts, the command line) and ``invoke``/``modal`` (a progress bar, a few
     frames per timer tick, Esc cancels) for a bake operator. The operator provides ``_start(context)``,

@@ -34,7 +34,7 @@ from ..ldrm_addon.cluster import ClusterFit, SpotCluster, energy_and_colour
 from ..ldrm_addon.cubemap import CubeLayout
 from ..ldrm_addon.errors import BakeIOError, LdrmError, ParameterError
 from ..ldrm_addon.imageio import read_image
-from .common import active_point_light, is_point_light, ldrm_light_objects
+from .common import PointLightPoll, active_point_light, is_point_light, ldrm_light_objects
 
 FACTORS = ("diffuse_factor", "specular_factor", "transmission_factor", "volume_factor")
 # Light settings a spot copies from its point light, so shadows and colour handling match.
@@ -401,7 +401,7 @@ class LDRM_OT_eevee_enable(bpy.types.Operator):
         return {"FINISHED"}
 
 
-class LDRM_OT_eevee_disable(bpy.types.Operator):
+class LDRM_OT_eevee_disable(PointLightPoll, bpy.types.Operator):
     """Remove the EEVEE spot cluster and restore the point light exactly as it was"""
 
     bl_idname = "ldrm.eevee_disable"
@@ -410,14 +410,6 @@ class LDRM_OT_eevee_disable(bpy.types.Operator):
 
     all_lights: BoolProperty(name="All LDRM Lights", default=False,
                              description="Remove the clusters of every light in the file")
-
-    @classmethod
-    def poll(cls, context):
-        obj = context.active_object
-        if not is_point_light(obj):
-            cls.poll_message_set("Select a point light")
-            return False
-        return True
 
     def execute(self, context):
         if self.all_lights:

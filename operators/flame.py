@@ -41,7 +41,8 @@ from ..ldrm_addon.errors import BakeIOError, LdrmError, ParameterError
 from ..ldrm_addon.flame import PATTERN_EXR, PATTERN_PNG, flame_frame_bake
 from ..node_groups import light_tree
 from .anim import channelbag
-from .common import ModalBake, _raw_folder, active_point_light, folder_name, is_point_light, scene_frames
+from .common import (ModalBake, PointLightPoll, _raw_folder, active_point_light, folder_name, is_point_light,
+                     scene_frames)
 from .scene_needs import resolve_flame_params
 
 COLLECTION = "LDRM Flames"
@@ -571,7 +572,7 @@ def bake_flame_for(obj, scene, progress=None, only: tuple[int, int] | None = Non
     return job.finish(manifest)
 
 
-class LDRM_OT_bake_flame(ModalBake, bpy.types.Operator):
+class LDRM_OT_bake_flame(PointLightPoll, ModalBake, bpy.types.Operator):
     """Bake flame sprites over the scene's frame range and show them as a fan of planes at the light (Esc
     cancels and keeps the previous bake)"""
 
@@ -580,13 +581,6 @@ class LDRM_OT_bake_flame(ModalBake, bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     CANCELLED = "flame bake cancelled; the previous bake is unchanged, and baking again resumes"
-
-    @classmethod
-    def poll(cls, context):
-        if not is_point_light(context.active_object):
-            cls.poll_message_set("Select a point light")
-            return False
-        return True
 
     def _start(self, context) -> None:
         self._info = None

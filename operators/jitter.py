@@ -15,7 +15,7 @@ import numpy as np
 from ..ldrm_addon.errors import LdrmError
 from ..ldrm_addon.jitter import shadow_offsets
 from .anim import channelbag
-from .common import active_point_light, is_point_light, scene_frames
+from .common import PointLightPoll, active_point_light, scene_frames
 
 DATA_PATH = "delta_location"
 GROUP = "LDRM Dancing Shadows"
@@ -58,19 +58,12 @@ def apply_jitter(obj, scene) -> int:
     return 3 * n
 
 
-class LDRM_OT_shadow_jitter(bpy.types.Operator):
+class LDRM_OT_shadow_jitter(PointLightPoll, bpy.types.Operator):
     """Make the light wander around its rest position so its shadows dance (Delta Location keyframes)"""
 
     bl_idname = "ldrm.shadow_jitter"
     bl_label = "Dancing Shadows"
     bl_options = {"REGISTER", "UNDO"}
-
-    @classmethod
-    def poll(cls, context):
-        if not is_point_light(context.active_object):
-            cls.poll_message_set("Select a point light")
-            return False
-        return True
 
     def execute(self, context):
         try:

@@ -21,7 +21,7 @@ from ..ldrm_addon import presets as engine_presets
 from ..ldrm_addon.errors import LdrmError, ParameterError
 from ..ldrm_addon.presets import PRESETS, quake_style_curve
 from .anim import channelbag
-from .common import active_point_light, is_point_light, scene_frames
+from .common import PointLightPoll, active_point_light, is_point_light, scene_frames
 from .jitter import apply_jitter
 
 STYLE_GROUP = "LDRM Light Style"
@@ -203,7 +203,7 @@ def add_torch(context, preset: str = "torch", flame: bool = True, eevee: bool = 
     return done
 
 
-class LDRM_OT_apply_preset(bpy.types.Operator):
+class LDRM_OT_apply_preset(PointLightPoll, bpy.types.Operator):
     """Set this light's LDRM, flame and light settings from a preset (fire, other light sources, or a Quake
     light style keyed on Power). Bake again to see it"""
 
@@ -214,13 +214,6 @@ class LDRM_OT_apply_preset(bpy.types.Operator):
 
     preset: EnumProperty(name="Preset", items=PRESET_ITEMS, default="torch",
                          description="The preset to apply")
-
-    @classmethod
-    def poll(cls, context):
-        if not is_point_light(context.active_object):
-            cls.poll_message_set("Select a point light")
-            return False
-        return True
 
     def execute(self, context):
         try:
