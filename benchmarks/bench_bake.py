@@ -1,6 +1,6 @@
 """LDRM bake time per frame against cube size, split into compute and file writing.
 
-    .venv/bin/python benchmarks/bench_bake.py [--sizes 32,64,128,256,512] [--frames 24] [--preset torch]
+    .venv/blender-5.2/bin/python benchmarks/bench_bake.py [--sizes 32,64,128,256,512] [--frames 24] [--preset torch]
                                               [--tolerance 1e-3]
 
 Bakes ``--frames`` consecutive frames at the default parameters (or a preset's) for each size (after one

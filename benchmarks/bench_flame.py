@@ -1,6 +1,6 @@
 """Flame simulation speed: classic steps per second and LBM MLUPS, next to the machine's D2Q9 memory bound.
 
-    .venv/bin/python benchmarks/bench_flame.py [--sizes 128x256,256x512] [--repeats 7] [--quick]
+    .venv/blender-5.2/bin/python benchmarks/bench_flame.py [--sizes 128x256,256x512] [--repeats 7] [--quick]
 
 - Copy bandwidth: ``np.copyto`` between two 128 MiB float32 arrays, bytes read + written per second (best run).
 - D2Q9 bound: bandwidth / bytes per cell update. A D2Q9 update reads and writes 9 float32 populations, 72 B;

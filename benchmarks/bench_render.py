@@ -1,6 +1,6 @@
 """Render cost of LDRM lights against plain point lights (the paper's Figures 12 and 14), and EEVEE fidelity.
 
-    .venv/bin/python benchmarks/bench_render.py [--rounds 3] [--only cost,samples,aa,shadowmap,fidelity]
+    .venv/blender-5.2/bin/python benchmarks/bench_render.py [--rounds 3] [--only cost,samples,aa,shadowmap,fidelity]
                                                  [--plot out/bench_render.png] [--quick]
 
 Sections (each prints a table; the cost tables are also plotted to one PNG, drawn with numpy and OpenImageIO):
@@ -34,7 +34,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, os.path.join(ROOT, "scripts"))
 sys.path.insert(0, ROOT)
-from blender_env import bpy, install_extension  # noqa: E402
+from blender_env import bpy, exit_process, install_extension  # noqa: E402
 
 import numpy as np  # noqa: E402
 
@@ -515,3 +515,4 @@ def main(argv=None):
 
 if __name__ == "__main__":
     main()
+    exit_process(0)

@@ -1,6 +1,6 @@
 """Rendered-wall error of the LDRM against cube size: the subset of the speed-vs-error report that needs Blender.
 
-    .venv/bin/python benchmarks/report_render.py [--out out/report] [--sizes 16,32,64,128] [--reference 512]
+    .venv/blender-5.2/bin/python benchmarks/report_render.py [--out out/report] [--sizes 16,32,64,128] [--reference 512]
 
 A white box room lit by one LDRM light at its centre, a camera looking at a wall (96 x 96 px, 16 Cycles samples,
 no bounces, fixed sampling seed so the noise pattern is the same in every render); frame 1 is baked at each size
@@ -17,7 +17,7 @@ import tempfile
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "scripts"))
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "tests", "blender"))
-from blender_env import ROOT, bpy, install_extension  # noqa: E402
+from blender_env import ROOT, bpy, exit_process, install_extension  # noqa: E402
 
 sys.path.insert(0, ROOT)
 import numpy as np  # noqa: E402
@@ -67,3 +67,4 @@ def main() -> None:
 
 if __name__ == "__main__":
     main()
+    exit_process(0)

@@ -12,6 +12,7 @@ import os
 
 import bpy
 
+from .. import compat
 from . import projection
 
 N_COORD, N_PROJ, N_EMIT, N_OUT = "LDRM Direction", "LDRM Projection", "Emission", "Light Output"
@@ -91,36 +92,45 @@ def attach(light: bpy.types.Light, first_file: str, face_size: int, border: int,
     light.ldrm.projection = group
     projection.configure_projection(group, img, face_size, border, first, count, file_first, sequence,
                                     interpolation)
-    light.use_nodes = True
-    tree = light.node_tree
+    tree = compat.ensure_light_tree(light)
     coord = node(tree, N_COORD, "ShaderNodeTexCoord", (-600, 0))
     proj = node(tree, N_PROJ, "ShaderNodeGroup", (-350, 0))
     proj.node_tree = group
     emit = node(tree, N_EMIT, "ShaderNodeEmission", (-100, 0))
     out = node(tree, N_OUT, "ShaderNodeOutputLight", (150, 0))
+    for other in tree.nodes:  # a new 5.1+ light's own output must not stay the active one
+        if other.bl_idname == "ShaderNodeOutputLight" and other != out:
+            other.is_active_output = False
     out.is_active_output = True
     tree.links.new(coord.outputs["Normal"], proj.inputs["Direction"])
     tree.links.new(proj.outputs["Color"], emit.inputs["Color"])
-    tree.links.new(emit.outputs["Emission"], out.inputs["Surface"])
     emit.inputs["Strength"].default_value = light.ldrm.strength
+    compat.set_light_tree_enabled(light, True, emit.outputs["Emission"])
     return tree
 
 
 def detach(light: bpy.types.Light) -> None:
-    """Return the light to a plain point light (the node tree is kept but ignored)."""
-    light.use_nodes = False
+    """Return the light to a plain point light: the map's nodes stay, but a plain Emission drives the output
+    (``Light.use_nodes`` does nothing from Blender 5.1, compat.py)."""
+    if light.node_tree is not None:
+        compat.set_light_tree_enabled(light, False)
 
 
 def is_attached(light: bpy.types.Light) -> bool:
     tree = light.node_tree
-    return bool(tree is not None and N_PROJ in tree.nodes and light.ldrm.projection is not None
-                and light.ldrm.image is not None)
+    return bool(tree is not None and N_PROJ in tree.nodes and N_EMIT in tree.nodes
+                and light.ldrm.projection is not None and light.ldrm.image is not None)
+
+
+def is_projecting(light: bpy.types.Light) -> bool:
+    """True when the map drives the light's emission (attached and not switched off)."""
+    return is_attached(light) and compat.light_tree_surface(light) == light.node_tree.nodes[N_EMIT]
 
 
 def reattach(light: bpy.types.Light) -> None:
     """Switch a previously attached map back on (after the LDRM checkbox was unticked and ticked again)."""
     if is_attached(light):
-        light.use_nodes = True
+        compat.set_light_tree_enabled(light, True, light.node_tree.nodes[N_EMIT].outputs["Emission"])
         set_strength(light)
 
 

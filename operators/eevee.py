@@ -28,8 +28,8 @@ import bpy
 import mathutils
 import numpy as np
 from bpy.props import BoolProperty
-from bpy_extras import anim_utils
 
+from .. import compat
 from ..ldrm_addon.cluster import ClusterFit, SpotCluster, energy_and_colour
 from ..ldrm_addon.cubemap import CubeLayout
 from ..ldrm_addon.errors import BakeIOError, LdrmError, ParameterError
@@ -97,12 +97,7 @@ def frame_files(light, scene) -> tuple[CubeLayout, list[tuple[int, str]]]:
 
 # ----- the fit -----------------------------------------------------------------------------------------------
 
-def _fcurve(idblock, path: str, index: int):
-    ad = idblock.animation_data
-    if ad is None or ad.action is None or ad.action_slot is None:
-        return None
-    cb = anim_utils.action_get_channelbag_for_slot(ad.action, ad.action_slot)
-    return cb.fcurves.find(path, index=index) if cb is not None else None
+_fcurve = compat.find_fcurve
 
 
 def _animated(idblock, path: str, index: int, frame: int, default: float) -> float:
@@ -136,36 +131,14 @@ def _users(light) -> list:
     return sorted((o for o in bpy.data.objects if o.data is light), key=lambda o: o.name)
 
 
-def _channelbag(idblock, action, name: str):
-    ad = idblock.animation_data or idblock.animation_data_create()
-    ad.action = action
-    slot = action.slots.get(f"LA{name}") or action.slots.new(id_type="LIGHT", name=name)
-    ad.action_slot = slot
-    return anim_utils.action_ensure_channelbag_for_slot(action, slot)
-
-
-def _key(cb, path: str, index: int, frames: np.ndarray, values: np.ndarray) -> None:
-    fc = cb.fcurves.new(path, index=index, group_name="LDRM EEVEE")
-    n = len(frames)
-    fc.keyframe_points.add(n)
-    fc.keyframe_points.foreach_set("co", np.column_stack([frames, values]).astype(np.float32).ravel())
-    # Constant: frame f shows exactly frame f's fit, as the light tree shows exactly frame f's map file.
-    fc.keyframe_points.foreach_set("interpolation", np.zeros(n, dtype=np.int32))
-    fc.update()
-
-
 def _zero_node_tree(spot) -> None:
     """Cycles honours light node trees and EEVEE ignores them: strength 0 hides the spot from Cycles only."""
-    spot.use_nodes = True
-    tree = spot.node_tree
+    tree = compat.ensure_light_tree(spot)
     emit = next((n for n in tree.nodes if n.bl_idname == "ShaderNodeEmission"), None)
-    out = next((n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputLight"), None)
     if emit is None:
         emit = tree.nodes.new("ShaderNodeEmission")
-    if out is None:
-        out = tree.nodes.new("ShaderNodeOutputLight")
-    tree.links.new(emit.outputs["Emission"], out.inputs["Surface"])
     emit.inputs["Strength"].default_value = 0.0
+    compat.set_light_tree_enabled(spot, True, emit.outputs["Emission"])
 
 
 def _influence_radius(light, scene) -> float:
@@ -259,10 +232,10 @@ def enable(obj, scene, count: int | None = None, progress=None) -> dict:
         d.use_custom_distance, d.cutoff_distance = True, cutoff
         _zero_node_tree(d)
         if len(frames) > 1:
-            cb = _channelbag(d, action, d.name)
-            _key(cb, "energy", 0, fr, e)
+            # Constant: frame f shows exactly frame f's fit, as the light tree shows exactly frame f's map file.
+            compat.write_keys(d, "energy", 0, fr, e, "CONSTANT", group="LDRM EEVEE", action=action)
             for ch in range(3):
-                _key(cb, "color", ch, fr, c[:, ch])
+                compat.write_keys(d, "color", ch, fr, c[:, ch], "CONSTANT", group="LDRM EEVEE", action=action)
         datas.append(d)
     sync_spot_settings(light, datas)
     down = mathutils.Vector((0.0, 0.0, -1.0))  # a spot shines along its local -Z

@@ -40,7 +40,7 @@ from ..ldrm_addon.bake import frame_file, load_manifest
 from ..ldrm_addon.errors import BakeIOError, LdrmError, ParameterError
 from ..ldrm_addon.flame import PATTERN_EXR, PATTERN_PNG, flame_frame_bake
 from ..node_groups import light_tree
-from .anim import channelbag
+from .. import compat
 from .common import (ModalBake, PointLightPoll, _raw_folder, active_point_light, folder_name, is_point_light,
                      scene_frames)
 from .scene_needs import resolve_flame_params
@@ -174,8 +174,7 @@ def ensure_material(light) -> bpy.types.Material:
     mat = _owned(light, "material")
     if mat is None:
         mat = bpy.data.materials.new(f"LDRM Flame ({light.name})")
-        if mat.node_tree is None:  # Blender < 5.0
-            mat.use_nodes = True
+        compat.material_tree(mat)
     if int(mat.get(VERSION_KEY, 0)) != MATERIAL_VERSION or any(
             n not in mat.node_tree.nodes for n in (N_TEX, N_PREMUL, N_TINT, N_EMIT, N_TRANSP, N_OUT)):
         image = mat.node_tree.nodes[N_TEX].image if N_TEX in mat.node_tree.nodes else None
@@ -376,23 +375,8 @@ def coupled_energy(rest: float, depth: float, power) -> np.ndarray:
     return rest * np.clip(1.0 + depth * COUPLING_SWING * z, 0.0, 2.0)
 
 
-def _channelbag(light, create: bool):
-    return channelbag(light, create, tag=ACTION_TAG)
-
-
 def _remove_energy_curve(light) -> None:
-    cb = _channelbag(light, create=False)
-    if cb is None:
-        return
-    for fc in [fc for fc in cb.fcurves if fc.data_path == "energy"]:
-        cb.fcurves.remove(fc)
-    ad = light.animation_data
-    action = ad.action
-    if action.get(ACTION_TAG) and not any(len(bag.fcurves) for layer in action.layers for strip in layer.strips
-                                          for bag in strip.channelbags):
-        ad.action = None  # our own action, now empty: leave nothing behind
-        if action.users == 0:
-            bpy.data.actions.remove(action)
+    compat.remove_keys(light, "energy", tag=ACTION_TAG)  # our own action, once empty, is removed
 
 
 def apply_coupling(light, manifest: dict) -> int:
@@ -412,14 +396,8 @@ def apply_coupling(light, manifest: dict) -> int:
         s.coupled = True
     energy = coupled_energy(s.rest_energy, s.coupling_depth, power)
     _remove_energy_curve(light)
-    cb = _channelbag(light, create=True)
-    fc = cb.fcurves.new("energy", index=0, group_name=GROUP)
-    n = len(frames)
-    fc.keyframe_points.add(n)
-    fc.keyframe_points.foreach_set("co", np.column_stack([frames, energy]).astype(np.float32).ravel())
-    fc.keyframe_points.foreach_set("interpolation", np.ones(n, dtype=np.int32))  # LINEAR
-    fc.update()
-    return n
+    compat.write_keys(light, "energy", 0, frames, energy, "LINEAR", group=GROUP, tag=ACTION_TAG)
+    return len(frames)
 
 
 def remove_coupling(light) -> bool:

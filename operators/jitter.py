@@ -14,21 +14,15 @@ import numpy as np
 
 from ..ldrm_addon.errors import LdrmError
 from ..ldrm_addon.jitter import shadow_offsets
-from .anim import channelbag
+from .. import compat
 from .common import PointLightPoll, active_point_light, scene_frames
 
 DATA_PATH = "delta_location"
 GROUP = "LDRM Dancing Shadows"
 
 
-_channelbag = channelbag
-
-
 def remove_jitter(obj) -> None:
-    cb = _channelbag(obj, create=False)
-    if cb is not None:
-        for fc in [fc for fc in cb.fcurves if fc.data_path == DATA_PATH]:
-            cb.fcurves.remove(fc)
+    compat.remove_keys(obj, DATA_PATH)
     obj.delta_location = (0.0, 0.0, 0.0)
 
 
@@ -47,15 +41,9 @@ def apply_jitter(obj, scene) -> int:
     frames = np.arange(first, last + 1, dtype=np.float64)
     fps = scene.render.fps / scene.render.fps_base
     offsets = shadow_offsets(frames, fps, s.jitter_amplitude, s.jitter_speed, object_seed(obj))
-    cb = _channelbag(obj, create=True)
-    n = len(frames)
     for axis in range(3):
-        fc = cb.fcurves.new(DATA_PATH, index=axis, group_name=GROUP)
-        fc.keyframe_points.add(n)
-        fc.keyframe_points.foreach_set("co", np.column_stack([frames, offsets[:, axis]]).astype(np.float32).ravel())
-        fc.keyframe_points.foreach_set("interpolation", np.ones(n, dtype=np.int32))  # LINEAR
-        fc.update()
-    return 3 * n
+        compat.write_keys(obj, DATA_PATH, axis, frames, offsets[:, axis], "LINEAR", group=GROUP)
+    return 3 * len(frames)
 
 
 class LDRM_OT_shadow_jitter(PointLightPoll, bpy.types.Operator):

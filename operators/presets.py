@@ -20,7 +20,7 @@ from bpy.props import BoolProperty, EnumProperty
 from ..ldrm_addon import presets as engine_presets
 from ..ldrm_addon.errors import LdrmError, ParameterError
 from ..ldrm_addon.presets import PRESETS, quake_style_curve
-from .anim import channelbag
+from .. import compat
 from .common import PointLightPoll, active_point_light, is_point_light, scene_frames
 from .jitter import apply_jitter
 
@@ -40,16 +40,10 @@ ADD_ITEMS = _items(("fire", "other"))
 
 # ----- light style keys ----------------------------------------------------------------------------------------
 
-_channelbag = channelbag
-
-
 def style_fcurve(light):
     """The light style's F-curve on Power, or None."""
-    cb = _channelbag(light, create=False)
-    if cb is None:
-        return None
-    return next((fc for fc in cb.fcurves if fc.data_path == STYLE_PATH and fc.group is not None
-                 and fc.group.name == STYLE_GROUP), None)
+    fc = compat.find_fcurve(light, STYLE_PATH, 0)
+    return fc if fc is not None and fc.group is not None and fc.group.name == STYLE_GROUP else None
 
 
 def remove_light_style(light) -> bool:
@@ -58,7 +52,7 @@ def remove_light_style(light) -> bool:
     fc = style_fcurve(light)
     had = fc is not None or s.light_style != 0
     if fc is not None:
-        _channelbag(light, create=False).fcurves.remove(fc)
+        compat.remove_keys(light, STYLE_PATH, 0, group=STYLE_GROUP)
     if s.light_style != 0 and s.style_energy > 0.0:
         light.energy = s.style_energy
     s.light_style = 0
@@ -81,15 +75,9 @@ def apply_light_style(light, scene, style: int, interpolation: str = "step") -> 
     s = light.ldrm_status
     s.style_energy, s.light_style = base, style
     light.energy = base
-    cb = _channelbag(light, create=True)
-    fc = cb.fcurves.new(STYLE_PATH, index=0, group_name=STYLE_GROUP)
-    n = len(frames)
-    fc.keyframe_points.add(n)
-    fc.keyframe_points.foreach_set("co", np.column_stack([frames, values]).astype(np.float32).ravel())
-    # CONSTANT = 0, LINEAR = 1 in the keyframe interpolation enum.
-    fc.keyframe_points.foreach_set("interpolation", np.full(n, 0 if interpolation == "step" else 1, np.int32))
-    fc.update()
-    return n
+    compat.write_keys(light, STYLE_PATH, 0, frames, values, "CONSTANT" if interpolation == "step" else "LINEAR",
+                      group=STYLE_GROUP)
+    return len(frames)
 
 
 # ----- presets ---------------------------------------------------------------------------------------------------

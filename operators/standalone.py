@@ -11,24 +11,39 @@ import os
 import sys
 
 
-def load_extension(name: str = "ldrm"):
+def load_extension(name: str = "ldrm", register: bool = True):
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     spec = importlib.util.spec_from_file_location(name, os.path.join(root, "__init__.py"),
                                                   submodule_search_locations=[root])
     pkg = importlib.util.module_from_spec(spec)
     sys.modules[name] = pkg
     spec.loader.exec_module(pkg)
-    pkg.register()
+    if register:
+        pkg.register()
     return pkg
 
 
-if __name__ == "__main__":
+def main(argv) -> int:
     try:
         import bpy  # noqa: F401
     except ImportError:
-        print("error: the bpy module is not installed; run scripts/bootstrap.sh (or pip install bpy==5.0.1) "
-              "or use 'blender -c ldrm bake ...'", file=sys.stderr)
-        sys.exit(1)
-    load_extension()
+        print("error: the bpy module is not installed; run scripts/bootstrap.sh, or use 'blender -c ldrm bake ...'",
+              file=sys.stderr)
+        return 2
+    load_extension(register=False)
+    compat = importlib.import_module("ldrm.compat")
+    message = compat.unsupported_message()
+    if message:
+        print(f"error: {message}", file=sys.stderr)
+        return 2
+    sys.modules["ldrm"].register()
     batch = importlib.import_module("ldrm.operators.batch")
-    sys.exit(batch.run(sys.argv[1:], prog="python -m ldrm_addon bake-scene"))
+    return batch.run(argv, prog="python -m ldrm_addon bake-scene")
+
+
+if __name__ == "__main__":
+    code = main(sys.argv[1:])
+    # The 4.x bpy module can crash at exit after good work (compat.exit_process); leave without its handlers.
+    if "ldrm.compat" in sys.modules:
+        sys.modules["ldrm.compat"].exit_process(code)
+    sys.exit(code)

@@ -1,6 +1,6 @@
 """Generate the sample scenes in this folder (run from the repository root, after scripts/bootstrap.sh):
 
-    .venv/bin/python sample_blends/make_samples.py
+    .venv/blender-5.2/bin/python sample_blends/make_samples.py
 
 - torch_corridor.blend: a torch-lit stone corridor with bump-mapped walls, like the paper's Figure 5.
 - candle_table.blend: a candle (the Candle preset, with its flame) on a wooden table in a plastered room.
@@ -17,7 +17,7 @@ import os
 import sys
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "scripts"))
-from blender_env import bpy, install_extension  # noqa: E402
+from blender_env import bpy, exit_process, install_extension  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 

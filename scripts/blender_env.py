@@ -34,3 +34,11 @@ def install_extension() -> str:
         sys.exit("installing the extension failed")
     addon_utils.enable(MODULE, default_set=True)
     return zip_path
+
+
+def exit_process(code: int = 0) -> None:
+    """Leave a script that used bpy with ``code`` (the installed extension's ``compat.exit_process``): the bpy
+    4.x module can crash in its exit handlers after good work, which would turn a success into exit 245."""
+    import importlib
+
+    importlib.import_module(MODULE + ".compat").exit_process(int(code or 0))

@@ -1,6 +1,6 @@
 """Validate the extension with Blender's own validator and build build/ldrm.zip with its builder.
 
-    .venv/bin/python scripts/build_extension.py
+    .venv/blender-5.2/bin/python scripts/build_extension.py
 
 Install the zip in Blender with Edit > Preferences > Get Extensions > (menu) Install from Disk.
 """

@@ -1,6 +1,6 @@
 """Render the pictures of docs/guide.md into docs/images/ (Cycles CPU; a few minutes on 2 cores).
 
-    .venv/bin/python scripts/render_docs.py [--only NAME ...] [--out docs/images]
+    .venv/blender-5.2/bin/python scripts/render_docs.py [--only NAME ...] [--out docs/images]
 
 Pictures (NAME in brackets):
 - [compare]   ldrm_vs_point.png: the same room lit by an LDRM light and by a plain point light of the same power
@@ -23,7 +23,7 @@ import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from blender_env import BUILD, MODULE, ROOT, bpy, install_extension  # noqa: E402
+from blender_env import BUILD, MODULE, ROOT, bpy, exit_process, install_extension  # noqa: E402
 
 import numpy as np  # noqa: E402
 
@@ -284,4 +284,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    exit_process(main())

@@ -1,6 +1,6 @@
 """The main job: bake the sample torch scene's LDRM lights and render one frame to a PNG.
 
-    .venv/bin/python scripts/render_sample.py [--frame N] [--out out/torch.png] [--samples S] [--scale PCT]
+    .venv/blender-5.2/bin/python scripts/render_sample.py [--frame N] [--out out/torch.png] [--samples S] [--scale PCT]
 
 The sample .blend is copied to build/demo/ first, so the bake (//ldrm/<light>/) lands there and the sample in
 the repository stays clean.
@@ -13,7 +13,7 @@ import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from blender_env import BUILD, ROOT, bpy, install_extension  # noqa: E402
+from blender_env import BUILD, ROOT, bpy, exit_process, install_extension  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -65,4 +65,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    exit_process(main())

@@ -1,5 +1,7 @@
 """Scene building and pixel reading for the Blender tests (tiny Cycles renders)."""
 
+import contextlib
+import importlib
 import math
 import os
 
@@ -7,6 +9,15 @@ import bpy
 import numpy as np
 
 MODULE = "bl_ext.user_default.ldrm"
+
+
+def compat():
+    """The installed extension's version shims (``compat.py``): e.g. ``bh.compat().EEVEE``, the engine id."""
+    return importlib.import_module(MODULE + ".compat")
+
+
+def eevee_engine():
+    return compat().EEVEE
 
 
 def cycles(scene, res=(64, 64), samples=16, bounces=0):
@@ -39,7 +50,7 @@ def cycles(scene, res=(64, 64), samples=16, bounces=0):
 
 def diffuse_material(name="White", color=(0.8, 0.8, 0.8)):
     mat = bpy.data.materials.new(name)
-    if mat.node_tree is None:  # Blender < 5.0 (use_nodes is deprecated in 5.0, where materials always have nodes)
+    if mat.node_tree is None:  # Blender 4.5 (materials always have nodes from 5.0)
         mat.use_nodes = True
     bsdf = mat.node_tree.nodes.get("Principled BSDF")
     bsdf.inputs["Base Color"].default_value = (*color, 1.0)
@@ -95,6 +106,47 @@ def add_point_light(name="Torch", energy=100.0, location=(0, 0, 1.5), radius=0.0
     bpy.context.view_layer.objects.active = obj
     obj.select_set(True)
     return obj
+
+
+@contextlib.contextmanager
+def plain_light_instead(obj):
+    """Render with a *new* plain point light in place of the LDRM light ``obj``: the reference every "plain
+    light" comparison uses (never a toggled flag of the LDRM light itself).
+
+    ``obj``, everything parented to it (its EEVEE spots, its flame fan) and its EEVEE cluster collection are
+    hidden from the render; the new light has ``obj``'s power, colour, radius and shadow setting, and is
+    parented to ``obj`` at its origin, so it follows the light's motion. Everything is put back afterwards.
+    """
+    src = obj.data
+    data = bpy.data.lights.new("Plain Reference", "POINT")
+    data.energy, data.color = src.energy, tuple(src.color)
+    data.shadow_soft_size, data.use_shadow = src.shadow_soft_size, src.use_shadow
+    hidden = [obj, *obj.children_recursive]
+    ref = bpy.data.objects.new("Plain Reference", data)
+    bpy.context.scene.collection.objects.link(ref)
+    ref.parent = obj
+    before = [o.hide_render for o in hidden]
+    coll = getattr(getattr(src, "ldrm", None), "eevee_collection", None)
+    coll_before = coll.hide_render if coll is not None else None
+    try:
+        for o in hidden:
+            o.hide_render = True
+        if coll is not None:
+            coll.hide_render = True
+        yield ref
+    finally:
+        for o, h in zip(hidden, before):
+            o.hide_render = h
+        if coll is not None:
+            coll.hide_render = coll_before
+        bpy.data.objects.remove(ref)
+        bpy.data.lights.remove(data)
+
+
+def render_plain(path, obj, frame=None):
+    """:func:`render` with a new plain point light in place of ``obj`` (:func:`plain_light_instead`)."""
+    with plain_light_instead(obj):
+        return render(path, frame)
 
 
 def add_camera(location, rotation, lens=30.0, pano=False):

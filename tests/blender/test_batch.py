@@ -49,7 +49,7 @@ def test_bake_file_bakes_attaches_and_saves(ldrm, tmp_path, capsys):
         assert sorted(os.listdir(tmp_path / "ldrm" / name))[-1] == "manifest.json"
     bpy.ops.wm.open_mainfile(filepath=blend)
     light = bpy.data.objects["Torch"].data
-    assert light.use_nodes and light.ldrm.image is not None and light.ldrm.baked_last == 6
+    assert ldrm.node_groups.light_tree.is_projecting(light) and light.ldrm.image is not None and light.ldrm.baked_last == 6
 
 
 def test_bake_scene_command_line_with_spaces_and_non_ascii_path(ldrm, tmp_path):

@@ -30,7 +30,7 @@ FACTORS = ("diffuse_factor", "specular_factor", "transmission_factor", "volume_f
 
 
 def eevee_settings(scene, res=(48, 48), samples=1):
-    scene.render.engine = "BLENDER_EEVEE"
+    scene.render.engine = bh.eevee_engine()
     scene.eevee.taa_render_samples = samples
     scene.render.resolution_x, scene.render.resolution_y = res
 
@@ -103,7 +103,7 @@ def test_cluster_is_made_and_removed_exactly(ldrm, tmp_path):
     # hidden from Cycles by a zero-strength light tree, which EEVEE ignores
     for o in spots:
         emit = next(n for n in o.data.node_tree.nodes if n.bl_idname == "ShaderNodeEmission")
-        assert o.data.use_nodes and emit.inputs["Strength"].default_value == 0.0
+        assert ldrm.compat.light_tree_surface(o.data) == emit and emit.inputs["Strength"].default_value == 0.0
     assert rna_state(other.data) == before["other"]  # other lights are untouched
 
     assert bpy.ops.ldrm.eevee_disable() == {"FINISHED"}
@@ -217,14 +217,11 @@ def test_eevee_wall_pattern_matches_cycles(ldrm, tmp_path):
     scene, obj = _room(tmp_path)
     assert bpy.ops.ldrm.bake() == {"FINISHED"}  # default parameters: frequency 1.5, 64-texel map
     cyc_ldrm = bh.render(tmp_path / "c_ldrm.exr")
-    obj.data.use_nodes = False
-    cyc_plain = bh.render(tmp_path / "c_plain.exr")
-    obj.data.use_nodes = True
+    cyc_plain = bh.render_plain(tmp_path / "c_plain.exr", obj)
     assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}  # the default 128 spots
     eevee_settings(scene, res=(48, 48), samples=1)
     eev_ldrm = bh.render(tmp_path / "e_ldrm.exr")
-    ldrm.operators.eevee.disable(obj.data)
-    eev_plain = bh.render(tmp_path / "e_plain.exr")
+    eev_plain = bh.render_plain(tmp_path / "e_plain.exr", obj)
 
     # EEVEE leaves a few pixels black along the room's edges (shadow-map acne, 0.2 % of pixels): no pattern there
     lit = ((bh.luminance(cyc_plain) > 0.05 * bh.luminance(cyc_plain).max())

@@ -277,7 +277,7 @@ def test_fan_renders_in_eevee(ldrm, tmp_path):
     scene, obj = _scene(tmp_path, planes=2)
     assert bpy.ops.ldrm.bake_flame() == {"FINISHED"}
     _front_view(scene, obj.data)
-    scene.render.engine = "BLENDER_EEVEE"
+    scene.render.engine = bh.eevee_engine()
     scene.eevee.taa_render_samples = 1
     scene.render.filter_size = 0.0
     ref = _canvas(tmp_path / "flame" / "flame_0002.exr")

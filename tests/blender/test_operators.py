@@ -52,12 +52,11 @@ def _tex(light):
     return _proj_group(light).nodes["LDRM Map"]
 
 
-def _pano_value(tmp_path, light, name, frame=1):
-    """The map's value per pixel as the light projects it (render on / render off), tiny panorama."""
+def _pano_value(tmp_path, obj, name, frame=1):
+    """The map's value per pixel as the light projects it (render on / a new plain light's render), tiny
+    panorama."""
     on = bh.render(tmp_path / f"{name}_on.exr", frame)
-    light.use_nodes = False
-    off = bh.render(tmp_path / f"{name}_off.exr", frame)
-    light.use_nodes = True
+    off = bh.render_plain(tmp_path / f"{name}_off.exr", obj, frame)
     return on / off
 
 
@@ -103,7 +102,7 @@ def test_bake_folder_frames_manifest_and_relative_path(ldrm, tmp_path):
     iu = _tex(light).image_user
     assert (iu.frame_start, iu.frame_duration, iu.frame_offset) == (2, 4, 1)
     assert (light.ldrm.baked_first, light.ldrm.baked_last) == (2, 5)
-    assert light.use_nodes and light.ldrm.enabled
+    assert ldrm.node_groups.light_tree.is_projecting(light) and light.ldrm.enabled
 
 
 def test_all_lights_bakes_every_enabled_ldrm_point_light(ldrm, tmp_path):
@@ -122,9 +121,9 @@ def test_all_lights_bakes_every_enabled_ldrm_point_light(ldrm, tmp_path):
     assert sorted(os.listdir(tmp_path / "ldrm")) == ["A", "B"]
     for name in ("A", "B"):
         light = objs[name].data
-        assert light.use_nodes and light.ldrm.image is not None
+        assert ldrm.node_groups.light_tree.is_projecting(light) and light.ldrm.image is not None
         assert _tex(light).image == light.ldrm.image
-    assert objs["Plain"].data.ldrm.image is None and not objs["Plain"].data.use_nodes
+    assert objs["Plain"].data.ldrm.image is None and not ldrm.node_groups.light_tree.is_attached(objs["Plain"].data)
     assert [g.name for g in bpy.data.node_groups].count(UV_GROUP) == 1
     assert len(bpy.data.node_groups) == 3
 
@@ -148,7 +147,7 @@ def test_bake_refuses_a_spot_light(ldrm, tmp_path):
     with pytest.raises(RuntimeError, match="(?i)point light"):
         bpy.ops.ldrm.bake()
     assert not (tmp_path / "ldrm").exists()
-    assert not spot.data.use_nodes
+    assert spot.data.ldrm.image is None and not ldrm.node_groups.light_tree.is_attached(spot.data)
 
 
 def test_bake_of_an_unsaved_file_asks_to_save(ldrm, tmp_path, monkeypatch):
@@ -406,7 +405,7 @@ def test_attach_a_command_line_sequence_plays_file_n_on_frame_n(ldrm, tmp_path):
     iu = _tex(light).image_user
     assert (iu.frame_start, iu.frame_duration, iu.frame_offset) == (3, 3, 2)
 
-    value = _pano_value(tmp_path, light, "f4", frame=4)
+    value = _pano_value(tmp_path, light_obj, "f4", frame=4)
     d = bh.equirect_directions(*PANO)
     lay = CubeLayout(16, 1)
     errs = {}
@@ -451,7 +450,7 @@ def test_attach_a_single_image_infers_its_layout(ldrm, tmp_path, border):
     assert light.ldrm.image.source == "FILE"
     uv = _proj_group(light).nodes["Atlas UV"]
     assert (uv.inputs["Face Size"].default_value, uv.inputs["Border"].default_value) == (16, border)
-    assert light.use_nodes and light.ldrm.enabled
+    assert ldrm.node_groups.light_tree.is_projecting(light) and light.ldrm.enabled
 
 
 # ----- switching LDRM off -----------------------------------------------------------------------------------
@@ -467,8 +466,7 @@ def test_unticking_ldrm_makes_the_light_plain_again(ldrm, tmp_path):
     assert bpy.ops.ldrm.bake() == {"FINISHED"}
     obj.data.ldrm.enabled = False
     unticked = bh.render(tmp_path / "unticked.exr", 1)
-    obj.data.use_nodes = False
-    plain = bh.render(tmp_path / "plain.exr", 1)
+    plain = bh.render_plain(tmp_path / "plain.exr", obj, 1)
     diff = bh.rel_diff(unticked, plain)
     assert diff < 1e-4, f"with LDRM unticked the light still renders its map ({diff:.2%} from a plain light)"
 
@@ -489,7 +487,7 @@ def test_a_sequence_from_frame_0_plays_and_holds_its_ends(ldrm, tmp_path):
     d = bh.equirect_directions(*PANO)
     atlases = {f: CubeLayout(8, 1).sample(read_image(folder / f"ldrm_{f:04d}.exr")[..., :3], d) for f in (0, 1, 2)}
     for frame, shows in ((0, 0), (1, 1), (2, 2), (5, 2)):
-        value = _pano_value(tmp_path, obj.data, f"f{frame}", frame=frame)
+        value = _pano_value(tmp_path, obj, f"f{frame}", frame=frame)
         errs = {f: float(np.mean(np.abs(value - a).max(axis=-1) / bh.luminance(a))) for f, a in atlases.items()}
         best = min(errs, key=errs.get)
         assert best == shows and errs[shows] <= SEQ_FRAME_ERR_MAX, f"scene frame {frame}: {errs}"

@@ -94,7 +94,7 @@ def test_add_torch_twice_makes_two_independent_torches(ldrm, tmp_path):
     assert torch.type == "LIGHT" and torch.data.type == "POINT"
     assert tuple(torch.location) == pytest.approx((1.0, 2.0, 0.5))
     light = torch.data
-    assert light.ldrm.enabled and light.use_nodes and light.ldrm.baked_last == 3
+    assert light.ldrm.enabled and ldrm.node_groups.light_tree.is_projecting(light) and light.ldrm.baked_last == 3
     folder = ldrm.operators.common.bake_folder(light)
     assert sorted(f for f in os.listdir(folder) if f.endswith(".exr")) == [f"ldrm_000{i}.exr" for i in (1, 2, 3)]
     assert len(ldrm.operators.flame.fan_planes(torch)) == light.ldrm_flame.planes
@@ -176,7 +176,7 @@ def test_sample_scene_opens_and_bakes(ldrm, tmp_path, name):
         s.directory = str(tmp_path / obj.data.name)
     assert bpy.ops.ldrm.bake(all_lights=True) == {"FINISHED"}
     for obj in lights:
-        assert obj.data.use_nodes and obj.data.ldrm.baked_last == 2
+        assert ldrm.node_groups.light_tree.is_projecting(obj.data) and obj.data.ldrm.baked_last == 2
         assert os.path.isfile(tmp_path / obj.data.name / "ldrm_0002.exr")
     if name == "campfire.blend":
         assert len(lights) >= 3 and len({o.data.ldrm.seed for o in lights}) == len(lights)

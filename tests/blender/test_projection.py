@@ -60,9 +60,7 @@ def _coded_pano(coded, tmp_path):
     scene.cycles.filter_width = SHARP_FILTER
     assert bpy.ops.ldrm.attach(filepath=str(coded), mode="SINGLE") == {"FINISHED"}
     on = bh.render(tmp_path / "on.exr")
-    light.data.use_nodes = False
-    off = bh.render(tmp_path / "off.exr")
-    light.data.use_nodes = True
+    off = bh.render_plain(tmp_path / "off.exr", light)
     return light, off, on / off
 
 
@@ -130,8 +128,7 @@ def test_closed_room_keeps_its_brightness(ldrm, tmp_path):
     bh.save_blend(tmp_path / "room.blend")
     assert bpy.ops.ldrm.bake() == {"FINISHED"}
     on = bh.render(tmp_path / "on.exr", 1)
-    light.data.use_nodes = False
-    off = bh.render(tmp_path / "off.exr", 1)
+    off = bh.render_plain(tmp_path / "off.exr", light, 1)
     ratio = float(bh.luminance(on).mean() / bh.luminance(off).mean())
     print(f"closed room, 4 bounces: mean luminance on / off = {ratio:.4f}")
     assert abs(ratio - 1.0) <= ROOM_RATIO_TOL, f"mean luminance on / off = {ratio:.4f}"
@@ -150,8 +147,7 @@ def test_projection_follows_the_engine(ldrm, tmp_path):
     bh.save_blend(tmp_path / "pano.blend")
     assert bpy.ops.ldrm.bake() == {"FINISHED"}
     on = bh.render(tmp_path / "on.exr", 1)
-    light.data.use_nodes = False
-    off = bh.render(tmp_path / "off.exr", 1)
+    off = bh.render_plain(tmp_path / "off.exr", light, 1)
     atlas = read_image(tmp_path / "ldrm" / light.data.name / "ldrm_0001.exr")[..., :3]
     d_local = bh.equirect_directions(W, H) @ bh.rotation_matrix(rotation)
     want = CubeLayout(16, 1).sample(atlas, d_local)
