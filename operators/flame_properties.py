@@ -3,7 +3,7 @@
 The simulation, colour and sprite-size properties are generated from :class:`ldrm_addon.flame.FlameParams`
 (fields with ``choices`` become enums), so tooltips, ranges and defaults are the engine's own. Blender-only
 settings (the fan, coupling, output) are declared here. Data flows one way: these properties ->
-:func:`flame_params` -> engine -> files -> the fan's material (``operators/flame.py``).
+:func:`flame_params` -> engine -> files -> the fan's material (``operators/flame_data.py``).
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, Po
 
 from ..ldrm_addon.flame import FlameParams
 from ..ldrm_addon.params import field_info
+from . import flame_data
 from .param_props import engine_properties, engine_values
 
 # Engine fields whose Blender name would clash with a Blender-only setting get a clearer label.
@@ -31,13 +32,11 @@ def _engine_properties() -> dict:
     return engine_properties(FlameParams, labels=_LABELS, choice_labels=_CHOICE_LABELS)
 
 
-# Update callbacks: live changes to an existing fan. The work lives in operators/flame.py (imported late: it
-# imports this module).
-def _update(fn_name: str):
+# Update callbacks: live changes to an existing fan (the work is in operators/flame_data.py, which imports
+# neither this module nor the operator).
+def _update(fn):
     def update(self, context):
-        from . import flame
-
-        getattr(flame, fn_name)(self.id_data, context.scene if context else None)
+        fn(self.id_data, context.scene if context else None)
     return update
 
 
@@ -49,7 +48,7 @@ _FILE_FORMATS = [("exr", "OpenEXR", "Linear half-float RGBA with premultiplied a
 class LdrmFlameSettings(bpy.types.PropertyGroup):
     __annotations__ = {
         "enabled": BoolProperty(
-            name="Flame", default=False, update=_update("on_enabled"),
+            name="Flame", default=False, update=_update(flame_data.on_enabled),
             description="Show the baked flame sprites as a fan of planes at this light (paper 5: flames drawn "
                         "as 2D textures on rectangles arranged like a fan). Off hides the fan"),
         "directory": StringProperty(
@@ -58,40 +57,42 @@ class LdrmFlameSettings(bpy.types.PropertyGroup):
         "file_format": EnumProperty(name="File Format", items=_FILE_FORMATS, default="exr",
                                     description="File type of the flame frames"),
         "planes": IntProperty(
-            name="Planes", default=3, min=1, max=MAX_PLANES, soft_min=2, soft_max=8, update=_update("on_planes"),
+            name="Planes", default=3, min=1, max=MAX_PLANES, soft_min=2, soft_max=8,
+            update=_update(flame_data.on_planes),
             description="Rectangles in the fan, each turned 180/N degrees about the vertical from the last; "
                         "more look rounder from every side and cost a little more"),
         "world_height": FloatProperty(
             name="Flame Height", default=0.4, min=1e-4, soft_min=0.02, soft_max=5.0, unit="LENGTH",
-            subtype="DISTANCE", update=_update("on_geometry"),
+            subtype="DISTANCE", update=_update(flame_data.on_geometry),
             description="Height of the sprite in the scene; its width follows the sprite's aspect ratio"),
         "offset": FloatProperty(
             name="Base Offset", default=0.0, soft_min=-1.0, soft_max=1.0, unit="LENGTH", subtype="DISTANCE",
-            update=_update("on_geometry"),
+            update=_update(flame_data.on_geometry),
             description="Height of the flame's base (the heat source of the sprite) above the light; 0 puts the "
                         "base at the light, negative values lower the flame below it"),
         "strength": FloatProperty(
-            name="Emission Strength", default=1.0, min=0.0, soft_max=20.0, update=_update("on_strength"),
+            name="Emission Strength", default=1.0, min=0.0, soft_max=20.0,
+            update=_update(flame_data.on_strength),
             description="Multiplies the sprite's baked emission as the camera sees it (the fan lights nothing: "
                         "the light itself does)"),
         "tint_with_light": BoolProperty(
-            name="Tint with Light Colour", default=True, update=_update("on_tint"),
+            name="Tint with Light Colour", default=True, update=_update(flame_data.on_tint),
             description="Multiply the sprite's colour by the light's colour, live (a white light shows the "
                         "flame as baked; a green light, e.g. the Magic Flame preset, a green flame)"),
         "cast_shadow": BoolProperty(
-            name="Cast Shadow", default=False, update=_update("on_shadow"),
+            name="Cast Shadow", default=False, update=_update(flame_data.on_shadow),
             description="Let the fan cast shadows. Off by default: the fan sits at the light and would shadow "
                         "its own light"),
         "couple_intensity": BoolProperty(
-            name="Couple Light to Flame", default=False, update=_update("on_coupling"),
+            name="Couple Light to Flame", default=False, update=_update(flame_data.on_coupling),
             description="Key the light's power from the flame's power frame by frame, so the light flickers "
                         "in step with the flame you see (keyframes on Power; off restores the base power)"),
         "coupling_depth": FloatProperty(
-            name="Coupling Depth", default=0.5, min=0.0, max=1.0, subtype="FACTOR", update=_update("on_coupling"),
+            name="Coupling Depth", default=0.5, min=0.0, max=1.0, subtype="FACTOR", update=_update(flame_data.on_coupling),
             description="How much the light follows the flame: at 1 its power swings 25% per standard deviation "
                         "of the flame's total heat, in step with the flame; 0 keeps the base power"),
         "rest_energy": FloatProperty(
-            name="Base Power", default=0.0, min=0.0, soft_max=10000.0, unit="POWER", update=_update("on_coupling"),
+            name="Base Power", default=0.0, min=0.0, soft_max=10000.0, unit="POWER", update=_update(flame_data.on_coupling),
             description="The light's power the coupling modulates (the power it had when coupling was "
                         "switched on; restored when it is switched off)"),
         "coupled": BoolProperty(name="Coupled", default=False, options={"HIDDEN"},

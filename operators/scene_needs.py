@@ -20,6 +20,7 @@ import bpy
 from ..ldrm_addon.autosize import choose_size
 from ..ldrm_addon.flame_size import choose_height, rescale
 from .common import scene_frames
+from .flame_properties import flame_params
 from .properties import ldrm_params
 
 GRID = (32, 18)
@@ -144,8 +145,6 @@ def flame_screen_px(light_obj, scene, aspect: float, source_y: float, frames=Non
 def resolve_flame_params(obj, scene):
     """Engine parameters of ``obj``'s flame with Auto Size applied: the flame the settings describe (its design,
     at Sprite Width x Height) rescaled to the lattice the camera needs. Returns (params, reasons or None)."""
-    from .flame_properties import flame_params
-
     s = obj.data.ldrm_flame
     design = flame_params(obj.data)
     if not s.auto_size:

@@ -1,0 +1,511 @@
+"""The Blender data of a light's flame: its folder, sequence image, material, rectangle, fan of planes, the
+coupling of the light's power to the flame, and the live updates from ``light.ldrm_flame`` (paper 5, 5.6).
+
+The paper draws its flames "into 2D textures and [...] onto rectangles in a fan like structure to give the torch
+a 3D look" while the LDRM does the lighting. Here:
+
+* :func:`build_fan` gives every object that uses the light N planes, children of the light object, each turned
+  180/N degrees about the world vertical from the last, all showing one mesh (one rectangle) with one material
+  per light that plays the sequence: ``Emission(colour = sprite RGB x light colour, strength) +
+  Transparent(1 - alpha)``. The light colour comes in through three 'Averaged Value' drivers (single
+  properties, no Python expression: they work with auto-run off), so a green light gives a green flame and a
+  colour change shows at once; *Tint with Light Colour* off leaves the sprite as baked.
+  The EXR is premultiplied, so its RGB is the emission as it is and alpha only says how much of what is
+  behind shows through (the image is read channel-packed, so Blender neither divides nor multiplies by alpha);
+  a straight-alpha PNG's colour is multiplied by its alpha first. Everything is get-or-create: re-running
+  replaces the fan, never duplicates it.
+* The fan is scenery, not a light: it casts no shadow by default (``visible_shadow``, for Cycles and EEVEE),
+  diffuse and volume rays do not see it and Cycles does not sample it as an emitter (the point light already
+  carries the flame's light; the fan lighting the scene too would count it twice). Camera, glossy and
+  transmission rays see it, so it shows in mirrors and through glass.
+* Coupling (:func:`apply_coupling`): the light's Power is keyed from the bake's per-frame flame power, so the
+  light flickers in step with the flame you see. The LDRM map is energy-normalised (each frame's mean radiance
+  is the light's power), so keying Power scales the LDRM's overall level too, in Cycles through the light tree
+  and in EEVEE through the spot cluster (re-fitted here when the light has one); the engine's own ``flicker``
+  parameter stays as it is. Keyframes, not drivers: they survive files opened with auto-run off.
+
+Nothing here imports the operator (``operators/flame.py``) or the settings (``operators/flame_properties.py``):
+the settings' update callbacks call into this module directly.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import bpy
+import numpy as np
+
+from ..ldrm_addon.bake import frame_file, load_manifest
+from ..ldrm_addon.errors import BakeIOError, LdrmError, ParameterError
+from ..ldrm_addon.flame import PATTERN_EXR, PATTERN_PNG
+from ..node_groups import light_tree
+from .. import compat
+from .common import _raw_folder, folder_name
+
+COLLECTION = "LDRM Flames"
+PLANE_TAG = "ldrm_flame_plane"       # custom property on managed plane objects: the plane's index in its fan
+COLLECTION_TAG = "ldrm_flames"
+OWNER_KEY = "ldrm_flame_light"       # on the material, image and mesh: the light they belong to
+ACTION_TAG = "ldrm_flame_action"
+VERSION_KEY = "ldrm_version"
+MATERIAL_VERSION = 2                 # 2: the Light Colour tint
+GROUP = "LDRM Flame Coupling"        # F-curve group of the coupling keys
+# EEVEE 5.0 needs a transparent render method for the sprite's alpha. 'BLENDED' composites it smoothly at any
+# sample count and writes it to the film's alpha; 'DITHERED' converges only with many samples (measured on a
+# 32 x 64 sprite, mean |alpha - sprite alpha|: blended 0.006 at 1 sample; dithered 0.20 at 1, 0.032 at 16).
+# Blended surfaces are sorted per object (the fan's planes share an origin, so crossing planes composite in
+# object order where both are partly transparent; the opaque core and the sums are unaffected).
+RENDER_METHOD = "BLENDED"
+N_TEX, N_PREMUL, N_TINT, N_EMIT, N_ONE_MINUS, N_TRANSP, N_ADD, N_OUT = (
+    "Flame Sprite", "Premultiply", "Light Colour", "Flame Emission", "One Minus Alpha", "See Through", "Add",
+    "Material Output")
+
+
+# ----- where the frames go ------------------------------------------------------------------------------------
+
+def _raw_flame_folder(light) -> str:
+    return light.ldrm_flame.directory or f"//ldrm/{folder_name(light.name)}_flame/"
+
+
+def _abs(raw: str) -> str:
+    return os.path.normcase(os.path.normpath(bpy.path.abspath(raw)))
+
+
+def flame_folder(light) -> str:
+    """Absolute flame folder of ``light``: its Flame Folder, or //ldrm/<light name>_flame/."""
+    raw = _raw_flame_folder(light)
+    if raw.startswith("//") and not bpy.data.filepath:
+        raise BakeIOError("save the blend file first: the flame frames go to a folder relative to it "
+                          f"({raw}); or set an absolute Flame Folder")
+    path = os.path.normpath(bpy.path.abspath(raw))
+    key = os.path.normcase(path)
+    for other in bpy.data.lights:
+        if getattr(other, "ldrm", None) is None:
+            continue
+        # A bake replaces its whole folder, so it must never share one with an LDRM map (this light's included).
+        if (other == light or other.ldrm.enabled) and _abs(_raw_folder(other)) == key:
+            raise BakeIOError(f"the flame of '{light.name}' would bake into the LDRM folder of '{other.name}' "
+                              f"({raw}); give the flame its own Flame Folder")
+        if other != light and other.ldrm_flame.enabled and _abs(_raw_flame_folder(other)) == key:
+            raise BakeIOError(f"the flames of '{light.name}' and '{other.name}' would bake into the same folder "
+                              f"{raw}; rename one of the lights or give one its own Flame Folder")
+    return path
+
+
+def baked_manifest(light) -> dict | None:
+    """The manifest of the light's last flame bake, or None (no bake, or the folder cannot be resolved)."""
+    try:
+        return load_manifest(flame_folder(light))
+    except LdrmError:
+        return None
+
+
+# ----- owned data blocks --------------------------------------------------------------------------------------
+
+def _users(light) -> list:
+    return sorted((o for o in bpy.data.objects if o.data is light), key=lambda o: o.name)
+
+
+def _owned(light, attr: str):
+    """``light.ldrm_flame.<attr>`` if it belongs to ``light``, else None (node_groups/light_tree.owned)."""
+    return light_tree.owned(light, attr, "ldrm_flame", OWNER_KEY)
+
+
+def ensure_image(light, first_file: str, file_format: str) -> bpy.types.Image:
+    """Get or create the light's flame sequence image, pointing at ``first_file``."""
+    path = light_tree.blend_relative(first_file)
+    img = _owned(light, "image")
+    if img is None:
+        img = bpy.data.images.load(first_file, check_existing=False)
+        img.name = f"LDRM Flame {light.name}"
+    img.filepath = path
+    img.source = "SEQUENCE"
+    img.colorspace_settings.name = "Linear Rec.709" if file_format == "exr" else "sRGB"
+    # Channel packed: RGB and alpha are read as stored. The EXR's RGB is already premultiplied emission; the
+    # material multiplies a straight PNG's colour by its alpha itself.
+    img.alpha_mode = "CHANNEL_PACKED"
+    img.reload()
+    img[OWNER_KEY] = light.name
+    light.ldrm_flame.image = img
+    return img
+
+
+def _node(tree, name, idname, location):
+    return light_tree.node(tree, name, idname, location, label=True)
+
+
+def _build_material(mat) -> None:
+    tree = mat.node_tree
+    tree.nodes.clear()
+    tex = _node(tree, N_TEX, "ShaderNodeTexImage", (-700, 0))
+    tex.interpolation = "Linear"
+    tex.extension = "EXTEND"
+    premul = _node(tree, N_PREMUL, "ShaderNodeVectorMath", (-400, 100))
+    premul.operation = "MULTIPLY"
+    tint = _node(tree, N_TINT, "ShaderNodeVectorMath", (-300, 100))
+    tint.operation = "MULTIPLY"
+    tint.inputs[1].default_value = (1.0, 1.0, 1.0)
+    emit = _node(tree, N_EMIT, "ShaderNodeEmission", (-200, 100))
+    inv = _node(tree, N_ONE_MINUS, "ShaderNodeMath", (-400, -150))
+    inv.operation = "SUBTRACT"
+    inv.inputs[0].default_value = 1.0
+    inv.use_clamp = True
+    transp = _node(tree, N_TRANSP, "ShaderNodeBsdfTransparent", (-200, -150))
+    add = _node(tree, N_ADD, "ShaderNodeAddShader", (50, 0))
+    out = _node(tree, N_OUT, "ShaderNodeOutputMaterial", (250, 0))
+    out.target = "ALL"
+    links = tree.links
+    links.new(tex.outputs["Color"], premul.inputs[0])
+    links.new(premul.outputs["Vector"], tint.inputs[0])
+    links.new(tint.outputs["Vector"], emit.inputs["Color"])
+    links.new(tex.outputs["Alpha"], inv.inputs[1])
+    links.new(inv.outputs["Value"], transp.inputs["Color"])
+    links.new(emit.outputs["Emission"], add.inputs[0])
+    links.new(transp.outputs["BSDF"], add.inputs[1])
+    links.new(add.outputs["Shader"], out.inputs["Surface"])
+    mat[VERSION_KEY] = MATERIAL_VERSION
+
+
+def ensure_material(light) -> bpy.types.Material:
+    """Get or create (or upgrade in place) the light's flame material "LDRM Flame (<light>)"."""
+    mat = _owned(light, "material")
+    if mat is None:
+        mat = bpy.data.materials.new(f"LDRM Flame ({light.name})")
+        compat.material_tree(mat)
+    if int(mat.get(VERSION_KEY, 0)) != MATERIAL_VERSION or any(
+            n not in mat.node_tree.nodes for n in (N_TEX, N_PREMUL, N_TINT, N_EMIT, N_TRANSP, N_OUT)):
+        image = mat.node_tree.nodes[N_TEX].image if N_TEX in mat.node_tree.nodes else None
+        _build_material(mat)
+        mat.node_tree.nodes[N_TEX].image = image
+    mat[OWNER_KEY] = light.name
+    # Both sides show the flame; EEVEE blends the alpha; a shadow, if switched on, follows the alpha.
+    mat.use_backface_culling = False
+    mat.use_backface_culling_shadow = False
+    mat.surface_render_method = RENDER_METHOD
+    mat.use_transparency_overlap = True
+    mat.use_transparent_shadow = True
+    mat.cycles.emission_sampling = "NONE"  # scenery: the point light carries the flame's light
+    mat.diffuse_color = (1.0, 0.45, 0.1, 0.6)  # solid-mode viewport colour
+    light.ldrm_flame.material = mat
+    return mat
+
+
+def set_tint(mat, light) -> None:
+    """The sprite's colour times the light's colour (Tint with Light Colour), or as baked.
+
+    Each channel of the tint is an 'Averaged Value' driver reading ``light.color[i]``: a single-property driver,
+    no Python expression, so it works in files opened with auto-run off and follows colour changes live."""
+    tree = mat.node_tree
+    sock = tree.nodes[N_TINT].inputs[1]
+    path = sock.path_from_id("default_value")
+    for i in range(3):
+        tree.driver_remove(path, i)
+    if not light.ldrm_flame.tint_with_light:
+        sock.default_value = (1.0, 1.0, 1.0)
+        return
+    for i in range(3):
+        drv = tree.driver_add(path, i).driver
+        drv.type = "AVERAGE"
+        var = drv.variables.new()
+        var.name, var.type = "colour", "SINGLE_PROP"
+        var.targets[0].id_type = "LIGHT"
+        var.targets[0].id = light
+        var.targets[0].data_path = f"color[{i}]"
+
+
+def configure_material(mat, image, first: int, count: int, strength: float, file_format: str) -> None:
+    """Point the material at the sequence: scene frame f shows file f for f in first..first+count-1 (held
+    outside), as node_groups/projection.configure_projection maps the LDRM sequence."""
+    tree = mat.node_tree
+    tex = tree.nodes[N_TEX]
+    tex.image = image
+    iu = tex.image_user
+    iu.frame_start = first
+    iu.frame_duration = count
+    iu.frame_offset = first - 1
+    iu.use_cyclic = False
+    iu.use_auto_refresh = True
+    premul = tree.nodes[N_PREMUL]
+    for link in list(premul.inputs[1].links):
+        tree.links.remove(link)
+    if file_format == "exr":
+        premul.inputs[1].default_value = (1.0, 1.0, 1.0)
+    else:
+        tree.links.new(tex.outputs["Alpha"], premul.inputs[1])
+    tree.nodes[N_EMIT].inputs["Strength"].default_value = strength
+
+
+def _quad(light, aspect: float, source_y: float):
+    s = light.ldrm_flame
+    h = s.world_height
+    w = h * aspect
+    z0 = s.offset - source_y * h  # the sprite's heat source (source_y up its height) sits at the offset
+    return [(-0.5 * w, 0.0, z0), (0.5 * w, 0.0, z0), (0.5 * w, 0.0, z0 + h), (-0.5 * w, 0.0, z0 + h)]
+
+
+def ensure_mesh(light, aspect: float | None = None, source_y: float | None = None) -> bpy.types.Mesh:
+    """Get or create the light's flame rectangle (in the plane y = 0, facing -Y, UV (0, 0) bottom left, so the
+    image's top, where flames rise, is up); rebuilt from the light's settings each time. ``aspect`` (width /
+    height) and ``source_y`` are the baked sprite's; by default those the mesh was last built with."""
+    me = _owned(light, "mesh")
+    if me is None:
+        me = bpy.data.meshes.new(f"LDRM Flame ({light.name})")
+    aspect = float(me.get("ldrm_aspect", 0.5) if aspect is None else aspect)
+    source_y = float(me.get("ldrm_source_y", 0.0) if source_y is None else source_y)
+    me.clear_geometry()
+    me.from_pydata(_quad(light, aspect, source_y), [], [(0, 1, 2, 3)])
+    uv = me.uv_layers.new(name="UVMap")
+    uv.data.foreach_set("uv", [0.0, 0.0, 1.0, 0.0, 1.0, 1.0, 0.0, 1.0])
+    me.update()
+    me["ldrm_aspect"], me["ldrm_source_y"] = aspect, source_y
+    me[OWNER_KEY] = light.name
+    mat = light.ldrm_flame.material
+    if mat is not None and (len(me.materials) != 1 or me.materials[0] != mat):
+        me.materials.clear()
+        me.materials.append(mat)
+    light.ldrm_flame.mesh = me
+    return me
+
+
+# ----- the fan ------------------------------------------------------------------------------------------------
+
+def _collection(scene) -> bpy.types.Collection:
+    coll = next((c for c in bpy.data.collections if c.get(COLLECTION_TAG)), None)
+    if coll is None:
+        coll = bpy.data.collections.new(COLLECTION)
+        coll[COLLECTION_TAG] = True
+    if scene is not None and coll.name not in scene.collection.children and not any(
+            coll.name in c.children for c in scene.collection.children_recursive):
+        scene.collection.children.link(coll)
+    return coll
+
+
+def fan_planes(obj) -> list:
+    """The managed flame planes of ``obj``, in index order."""
+    return sorted((c for c in obj.children if PLANE_TAG in c), key=lambda c: int(c[PLANE_TAG]))
+
+
+def _set_plane_state(plane, s) -> None:
+    plane.visible_shadow = s.cast_shadow
+    plane.visible_diffuse = False          # scenery, not a light: see the module docstring
+    plane.visible_volume_scatter = False
+    plane.hide_probe_volume = True         # nor baked into EEVEE's irradiance volumes
+    plane.hide_render = plane.hide_viewport = not s.enabled
+
+
+def build_fan(obj, scene=None, planes: int | None = None) -> list:
+    """Get or create the fan of ``obj`` (a light object): ``planes`` (default: the light's setting) children
+    "<obj> Flame k" in the "LDRM Flames" collection, showing the light's flame mesh, turned k x 180/N degrees
+    about the world vertical and upright whatever the lamp's rotation when built. Surplus planes are removed.
+    The light's flame material and mesh must exist (a bake makes them). Returns the planes."""
+    light = obj.data
+    s = light.ldrm_flame
+    n = int(s.planes if planes is None else planes)
+    if not 1 <= n <= 1024:
+        raise ParameterError(f"a fan needs 1 to 1024 planes, got {n}")
+    me = s.mesh if s.mesh is not None else ensure_mesh(light)
+    coll = _collection(scene or bpy.context.scene)
+    existing = fan_planes(obj)
+    for extra in existing[n:]:
+        bpy.data.objects.remove(extra)
+    by_index = {int(p[PLANE_TAG]): p for p in existing[:n]}
+    import mathutils
+
+    # Undo the lamp's world rotation and scale, so the fan stands upright at unit size on the light.
+    m = obj.matrix_world.to_3x3()
+    inv = m.inverted_safe().to_4x4() if abs(m.determinant()) > 1e-12 else mathutils.Matrix.Identity(4)
+    out = []
+    for k in range(n):
+        plane = by_index.get(k)
+        if plane is None or plane.data is None or plane.type != "MESH":
+            if plane is not None:
+                bpy.data.objects.remove(plane)
+            plane = bpy.data.objects.new(f"{obj.name} Flame {k}", me)
+            plane[PLANE_TAG] = k
+        plane.name = f"{obj.name} Flame {k}"
+        plane.data = me
+        if plane.name not in coll.objects:
+            coll.objects.link(plane)
+        plane.parent = obj
+        plane.matrix_parent_inverse = mathutils.Matrix.Identity(4)
+        plane.matrix_basis = inv @ mathutils.Matrix.Rotation(math.pi * k / n, 4, "Z")
+        plane.hide_select = True
+        _set_plane_state(plane, s)
+        out.append(plane)
+    return out
+
+
+def remove_fan(obj) -> int:
+    """Delete ``obj``'s flame planes; returns how many."""
+    planes = fan_planes(obj)
+    for p in planes:
+        bpy.data.objects.remove(p)
+    return len(planes)
+
+
+# ----- coupling: the light's power follows the flame -------------------------------------------------------------
+
+def flame_power_curve(manifest: dict) -> tuple[np.ndarray, np.ndarray]:
+    """(frames, flame power) of a flame bake's manifest, in frame order."""
+    files = sorted(manifest.get("files", []), key=lambda e: int(e["frame"]))
+    if not files or any("flame_power" not in e for e in files):
+        raise BakeIOError("the flame bake's manifest has no per-frame flame power; bake the flame again")
+    return (np.array([int(e["frame"]) for e in files], dtype=np.float64),
+            np.array([float(e["flame_power"]) for e in files], dtype=np.float64))
+
+
+COUPLING_SWING = 0.25  # relative power change per standard deviation of flame power, at depth 1
+
+
+def coupled_energy(rest: float, depth: float, power) -> np.ndarray:
+    """``rest x clip(1 + depth x 0.25 x (power - mean) / std, 0, 2)``: the light follows the flame's *fluctuation*.
+
+    A flame's total heat varies only by a few per cent from frame to frame, so following ``power / mean`` would
+    leave the light almost steady; standardising makes depth 1 swing the light by 25 % per standard deviation of
+    the flame power, in step with the flame you see. A steady (or dark) flame keeps the rest power.
+    """
+    power = np.asarray(power, dtype=np.float64)
+    std = float(power.std()) if power.size else 0.0
+    if not std > 1e-12 * max(1.0, float(np.abs(power).max(initial=0.0))):
+        return np.full(power.shape, float(rest))
+    z = (power - power.mean()) / std
+    return rest * np.clip(1.0 + depth * COUPLING_SWING * z, 0.0, 2.0)
+
+
+def _remove_energy_curve(light) -> None:
+    compat.remove_keys(light, "energy", tag=ACTION_TAG)  # our own action, once empty, is removed
+
+
+def apply_coupling(light, manifest: dict) -> int:
+    """Key ``light.energy`` from the bake's flame power (LINEAR keys, one per baked frame); returns the key count.
+
+    The base power is stored the first time (``rest_energy``), so running again replaces the keys without
+    compounding. Any other animation of the light's Power is replaced.
+    """
+    s = light.ldrm_flame
+    frames, power = flame_power_curve(manifest)
+    if not s.coupled:
+        _syncing.add(light.name)
+        try:
+            s.rest_energy = light.energy
+        finally:
+            _syncing.discard(light.name)
+        s.coupled = True
+    energy = coupled_energy(s.rest_energy, s.coupling_depth, power)
+    _remove_energy_curve(light)
+    compat.write_keys(light, "energy", 0, frames, energy, "LINEAR", group=GROUP, tag=ACTION_TAG)
+    return len(frames)
+
+
+def remove_coupling(light) -> bool:
+    """Remove the coupling keys and put the base power back; False if the light was not coupled."""
+    s = light.ldrm_flame
+    if not s.coupled:
+        return False
+    _remove_energy_curve(light)
+    light.energy = s.rest_energy
+    s.coupled = False
+    return True
+
+
+def _refresh_eevee(light, scene) -> None:
+    """The EEVEE spot cluster keys each spot from the light's (animated) power: re-fit it if there is one."""
+    from . import eevee
+
+    users = _users(light)
+    if scene is not None and users and getattr(light.ldrm, "eevee_active", False):
+        eevee.refresh_after_bake(users[0], scene)
+
+
+def sync_coupling(light, manifest: dict | None = None) -> None:
+    """Make the light's Power keys match its coupling settings and flame bake."""
+    s = light.ldrm_flame
+    if not s.couple_intensity:
+        remove_coupling(light)
+        return
+    manifest = manifest if manifest is not None else baked_manifest(light)
+    if manifest is not None:
+        apply_coupling(light, manifest)
+
+
+# ----- live updates from the settings (flame_properties callbacks) ----------------------------------------------
+
+def on_enabled(light, scene) -> None:
+    for obj in _users(light):
+        for p in fan_planes(obj):
+            p.hide_render = p.hide_viewport = not light.ldrm_flame.enabled
+
+
+def on_shadow(light, scene) -> None:
+    for obj in _users(light):
+        for p in fan_planes(obj):
+            p.visible_shadow = light.ldrm_flame.cast_shadow
+
+
+def on_strength(light, scene) -> None:
+    mat = light.ldrm_flame.material
+    if mat is not None and N_EMIT in mat.node_tree.nodes:
+        mat.node_tree.nodes[N_EMIT].inputs["Strength"].default_value = light.ldrm_flame.strength
+
+
+def on_tint(light, scene) -> None:
+    mat = light.ldrm_flame.material
+    if mat is not None and N_TINT in mat.node_tree.nodes:
+        set_tint(mat, light)
+
+
+def on_geometry(light, scene) -> None:
+    if light.ldrm_flame.mesh is not None:
+        ensure_mesh(light)
+
+
+def on_planes(light, scene) -> None:
+    if light.ldrm_flame.mesh is None:
+        return
+    for obj in _users(light):
+        if fan_planes(obj):
+            build_fan(obj, scene)
+
+
+_syncing: set = set()  # lights whose coupling is being written (apply_coupling sets rest_energy, which calls back)
+
+
+def on_coupling(light, scene) -> None:
+    s = light.ldrm_flame
+    if light.name in _syncing or not (s.couple_intensity or s.coupled):
+        return
+    _syncing.add(light.name)
+    try:
+        sync_coupling(light)  # nothing baked yet: nothing to key (the bake couples)
+    finally:
+        _syncing.discard(light.name)
+
+
+# ----- showing a bake ------------------------------------------------------------------------------------
+
+def show_flame(obj, scene, folder: str, manifest: dict, file_format: str) -> dict:
+    """Point the light's flame material at the bake in ``folder`` and build the fan of every object using the
+    light, then sync the coupling keys. Returns a summary."""
+    light = obj.data
+    s = light.ldrm_flame
+    first, last = int(manifest["frames"]["first"]), int(manifest["frames"]["last"])
+    pattern = manifest.get("file_pattern") or (PATTERN_EXR if file_format == "exr" else PATTERN_PNG)
+    p = manifest["parameters"]
+    mat = ensure_material(light)
+    img = ensure_image(light, os.path.join(folder, frame_file(pattern, first)), file_format)
+    configure_material(mat, img, first, last - first + 1, s.strength, file_format)
+    set_tint(mat, light)
+    ensure_mesh(light, aspect=p["width"] / p["height"], source_y=p["source_y"])
+    s.enabled = True
+    s.baked_first, s.baked_last = first, last
+    planes = []
+    for user in _users(light):
+        if scene is None or user.name in scene.objects or user is obj:
+            planes += build_fan(user, scene)
+    was_coupled = s.coupled
+    sync_coupling(light, manifest)
+    if s.coupled or was_coupled:
+        _refresh_eevee(light, scene)
+    return {"light": light.name, "planes": len(planes), "frames": last - first + 1, "folder": folder,
+            "coupled": s.coupled}
