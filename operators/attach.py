@@ -17,8 +17,8 @@ from bpy.props import EnumProperty, IntProperty, StringProperty
 from ..ldrm_addon.bake import MANIFEST, load_manifest
 from ..ldrm_addon.cubemap import CubeLayout
 from ..ldrm_addon.errors import BakeIOError, LdrmError, ParameterError
-from ..node_groups import light_tree
 from .common import PointLightPoll, active_point_light
+from .finish import map_finished
 
 _NUMBERED = re.compile(r"^(.*?)(\d+)(\.[A-Za-z0-9]+)$")
 
@@ -52,7 +52,7 @@ def _image_size(path: str) -> tuple[int, int]:
     return w, h
 
 
-def attach_file(light, filepath: str, mode: str = "AUTO", border: int = 1) -> dict:
+def attach_file(light, filepath: str, mode: str = "AUTO", border: int = 1, scene=None) -> dict:
     """Attach ``filepath`` to ``light``; returns what was attached (layout, frames) for the report."""
     path = os.path.normpath(bpy.path.abspath(filepath))
     if not os.path.isfile(path):
@@ -86,8 +86,8 @@ def attach_file(light, filepath: str, mode: str = "AUTO", border: int = 1) -> di
         else:
             first = last = bpy.context.scene.frame_start
             first_file = path
-    light_tree.attach(light, first_file, layout.size, layout.border, first, last - first + 1, first, sequence)
-    light.ldrm.enabled = True
+    map_finished(light, scene or bpy.context.scene, first_file, layout.size, layout.border, first, last - first + 1, first,
+                 sequence)
     return {"size": layout.size, "border": layout.border, "first": first, "last": last, "sequence": sequence}
 
 
@@ -119,7 +119,7 @@ class LDRM_OT_attach(PointLightPoll, bpy.types.Operator):
             obj = active_point_light(context)
             if not self.filepath:
                 raise ParameterError("no file given; pick a cube atlas image")
-            info = attach_file(obj.data, self.filepath, self.mode, self.border)
+            info = attach_file(obj.data, self.filepath, self.mode, self.border, context.scene)
         except LdrmError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}

@@ -16,7 +16,7 @@ from ..ldrm_addon.bake import LDRM_PATTERN, ldrm_frame_bake
 from ..ldrm_addon.errors import LdrmError
 from ..node_groups import light_tree
 from .common import ModalBake, active_point_light, bake_folder, is_point_light, ldrm_light_objects, scene_frames
-from .jitter import apply_jitter
+from .finish import map_finished
 from .scene_needs import resolve_params
 
 
@@ -31,16 +31,11 @@ class _Job:
         self.folder = bake_folder(self.light)
         self.bake = ldrm_frame_bake(self.params, self.folder, self.first, self.last, auto_size=reasons)
 
-    def finish(self, scene, objects) -> None:
+    def finish(self, scene) -> None:
         self.bake.commit()
-        p, light = self.params, self.light
-        light_tree.attach(light, light_tree.bake_first_file(self.folder, LDRM_PATTERN, self.first), p.size,
-                          p.border, self.first, self.last - self.first + 1, self.first, sequence=True)
-        light.ldrm.baked_first, light.ldrm.baked_last = self.first, self.last
-        light.ldrm.enabled = True
-        for obj in objects:
-            if obj.data is light:
-                apply_jitter(obj, scene)
+        p = self.params
+        map_finished(self.light, scene, light_tree.bake_first_file(self.folder, LDRM_PATTERN, self.first), p.size,
+                     p.border, self.first, self.last - self.first + 1, self.first, sequence=True)
 
 
 class LDRM_OT_bake(ModalBake, bpy.types.Operator):
@@ -90,7 +85,7 @@ class LDRM_OT_bake(ModalBake, bpy.types.Operator):
             more = self._job.bake.step()
             self._frames_done += 1
             if not more:
-                self._job.finish(self._scene, self._scene.objects)
+                self._job.finish(self._scene)
                 self._job = None
             if time.perf_counter() >= t_end:
                 return self._job is not None or bool(self._pending)

@@ -27,7 +27,7 @@ from ..ldrm_addon.errors import LdrmError, ParameterError
 from ..node_groups import light_tree
 from .common import bake_folder, is_point_light, ldrm_light_objects
 from .flame import bake_flame_for
-from .jitter import apply_jitter
+from .finish import map_finished
 from .scene_needs import resolve_params
 
 COMMAND = "ldrm"
@@ -149,13 +149,8 @@ def _bake_lights(args, scene, objs, first, last, chunk, jobs, finished) -> None:
         manifest = fb.run(None if args.quiet else TextProgress(label), jobs=jobs, commit=chunk is None)
         if manifest is None:
             continue
-        light_tree.attach(light, light_tree.bake_first_file(folder, LDRM_PATTERN, first), params.size,
-                          params.border, first, last - first + 1, first, sequence=True)
-        light.ldrm.baked_first, light.ldrm.baked_last = first, last
-        light.ldrm.enabled = True
-        for o in scene.objects:
-            if o.data is light:
-                apply_jitter(o, scene)
+        map_finished(light, scene, light_tree.bake_first_file(folder, LDRM_PATTERN, first), params.size,
+                     params.border, first, last - first + 1, first, sequence=True)
         finished.append(obj.name)
     if chunk is not None:
         return  # flames are sequential simulations: one task per light, baked by the finishing run

@@ -316,12 +316,16 @@ def on_ldrm_toggled(light) -> None:
         setattr(light, f, v if not s.enabled else 0.0)
 
 
-def refresh_after_bake(obj, scene) -> bool:
-    """Hook for the bake and attach operators: re-fit the cluster if this light has one. True if it did."""
-    if obj.data.ldrm.eevee_active:
-        enable(obj, scene)
-        return True
-    return False
+def refresh(light, scene) -> bool:
+    """Re-fit ``light``'s cluster to its current map if it has one (operators/finish.py calls this after every
+    new map); True if it did."""
+    if not light.ldrm.eevee_active:
+        return False
+    objs = _users(light)
+    if not objs:
+        return False
+    enable(objs[0], scene)
+    return True
 
 
 # ----- operators ----------------------------------------------------------------------------------------------

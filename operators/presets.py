@@ -22,6 +22,8 @@ from ..ldrm_addon.errors import LdrmError, ParameterError
 from ..ldrm_addon.presets import PRESETS, quake_style_curve
 from .. import compat
 from .common import PointLightPoll, active_point_light, is_point_light, scene_frames
+from . import eevee
+from .flame import bake_flame_for
 from .jitter import apply_jitter
 
 STYLE_GROUP = "LDRM Light Style"
@@ -122,14 +124,8 @@ def apply_preset(obj, scene, key: str) -> engine_presets.Preset:
 
 def _refresh_eevee(obj, scene) -> None:
     """An EEVEE cluster keys its spots from the light's Power and colour: re-fit it when the light has one."""
-    if not getattr(obj.data.ldrm, "eevee_active", False):
-        return
     try:
-        from . import eevee
-    except ImportError:
-        return
-    try:
-        eevee.refresh_after_bake(obj, scene)
+        eevee.refresh(obj.data, scene)
     except LdrmError:
         pass  # the panel flags the cluster as stale; the artist re-fits after a bake
 
@@ -139,7 +135,7 @@ def _active_collection(context):
     return coll if coll is not None else context.scene.collection
 
 
-def add_torch(context, preset: str = "torch", flame: bool = True, eevee: bool = True) -> dict:
+def add_torch(context, preset: str = "torch", flame: bool = True, with_eevee: bool = True) -> dict:
     """Add a point light at the 3D cursor with ``preset``, bake its LDRM (and flame, and EEVEE cluster), and make
     it the active object. Returns what was done. Raises LdrmError; the light stays (undo removes it)."""
     scene = context.scene
@@ -172,22 +168,12 @@ def add_torch(context, preset: str = "torch", flame: bool = True, eevee: bool = 
         raise LdrmError(f"baking the LDRM of '{obj.name}' did not finish")
     done["ldrm"] = True
 
-    if flame and getattr(getattr(light, "ldrm_flame", None), "enabled", False):
-        try:
-            from .flame import bake_flame_for
-        except ImportError:
-            bake_flame_for = None
-        if bake_flame_for is not None:
-            bake_flame_for(obj, scene)
-            done["flame"] = True
-    if eevee:
-        try:
-            from . import eevee as eevee_ops
-        except ImportError:
-            eevee_ops = None
-        if eevee_ops is not None and hasattr(eevee_ops, "enable"):
-            eevee_ops.enable(obj, scene)
-            done["eevee"] = True
+    if flame and light.ldrm_flame.enabled:
+        bake_flame_for(obj, scene)
+        done["flame"] = True
+    if with_eevee:
+        eevee.enable(obj, scene)
+        done["eevee"] = True
     return done
 
 

@@ -14,6 +14,7 @@ from bpy.props import (BoolProperty, FloatProperty, FloatVectorProperty, IntProp
 from ..ldrm_addon.cluster import DEFAULT_COUNT, MAX_COUNT
 from ..ldrm_addon.params import LdrmParams
 from ..node_groups import light_tree
+from . import finish
 from .param_props import engine_properties, engine_values
 
 # Engine fields whose value comes from the scene, not from the light.
@@ -31,11 +32,8 @@ def _engine_properties() -> dict:
 
 
 def _enabled_update(self, context):
-    light = self.id_data
-    if self.enabled:
-        light_tree.reattach(light)
-    else:
-        light_tree.detach(light)
+    # Ticked or unticked, both engines follow at once (map, dancing shadows, EEVEE cluster): operators/finish.py.
+    finish.on_ldrm_toggled(self.id_data, getattr(context, "scene", None))
 
 
 def _strength_update(self, context):

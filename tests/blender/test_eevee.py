@@ -173,11 +173,9 @@ def test_every_user_of_the_light_gets_spots_and_toggling_ldrm_hides_them(ldrm, t
     assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
     assert len(obj.children) == 8 and len(twin.children) == 8
     coll = obj.data.ldrm.eevee_collection
-    obj.data.ldrm.enabled = False
-    ldrm.operators.eevee.on_ldrm_toggled(obj.data)  # the lead's hook in the checkbox update
+    obj.data.ldrm.enabled = False  # the checkbox's own update does it: no second call
     assert coll.hide_render and obj.data.diffuse_factor == 1.0
     obj.data.ldrm.enabled = True
-    ldrm.operators.eevee.on_ldrm_toggled(obj.data)
     assert not coll.hide_render and obj.data.diffuse_factor == 0.0
 
 
