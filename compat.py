@@ -40,12 +40,15 @@ def lines_text() -> str:
     return ", ".join(f"{a}.{b}" for a, b in SUPPORTED_LINES)
 
 
-def unsupported_message() -> str | None:
-    """None on a supported Blender line, else one line that says which lines are."""
-    if VERSION in SUPPORTED_LINES or VERSION > SUPPORTED_LINES[-1]:
+def unsupported_message(version: tuple | None = None) -> str | None:
+    """None on a supported Blender line (or a newer one), else one line that says which lines are supported.
+    ``version``: (major, minor[, patch]); default this Blender."""
+    v = tuple(version[:2]) if version is not None else VERSION
+    if v in SUPPORTED_LINES or v > SUPPORTED_LINES[-1]:
         return None
-    return (f"Blender {bpy.app.version_string} is not supported; ldrm supports Blender {lines_text()} "
-            f"(install one of those, e.g. pip install 'bpy==5.2.*' on Python 3.13)")
+    shown = ".".join(map(str, version)) if version is not None else bpy.app.version_string
+    return (f"Blender {shown} is not supported; ldrm supports Blender {lines_text()} (e.g. pip install "
+            f"'bpy==5.2.*' on Python 3.13, or LDRM_BLENDER=4.5|5.2|5.3 bash scripts/bootstrap.sh)")
 
 
 def is_eevee(engine: str) -> bool:

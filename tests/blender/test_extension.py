@@ -26,7 +26,7 @@ def _names(extension_zip):
 
 def test_zip_holds_the_extension(extension_zip):
     names = set(_names(extension_zip))
-    for need in ("__init__.py", "blender_manifest.toml", "ui.py", "ldrm_addon/__init__.py",
+    for need in ("__init__.py", "blender_manifest.toml", "ui.py", "compat.py", "ldrm_addon/__init__.py",
                  "ldrm_addon/data/cie1931_2deg_cmf.csv", "operators/__init__.py", "node_groups/__init__.py"):
         assert need in names, f"{need} is missing from the package"
     for package in ("ldrm_addon", "operators", "node_groups"):  # every module of the source tree, no fewer
