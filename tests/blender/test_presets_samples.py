@@ -165,6 +165,11 @@ def test_status_reports_and_flags_outdated_bakes(ldrm, tmp_path):
 def test_sample_scene_opens_and_bakes(ldrm, tmp_path, name):
     path = os.path.join(ROOT, "sample_blends", name)
     bpy.ops.wm.open_mainfile(filepath=path)
+    # Saved by the oldest supported line (sample_blends/make_samples.py run with 4.5): every line opens it
+    # without a "file saved by a newer Blender" warning.
+    assert tuple(bpy.data.version[:2]) == ldrm.compat.SUPPORTED_LINES[0], (
+        f"{name} was saved by Blender {bpy.data.version}; regenerate it with the oldest supported line "
+        f"(LDRM_BLENDER=4.5: .venv/blender-4.5/bin/python sample_blends/make_samples.py)")
     scene = bpy.context.scene
     lights = ldrm.operators.common.ldrm_light_objects(scene)
     assert lights, f"{name} has no LDRM light"
