@@ -13,6 +13,7 @@ import os
 import bpy
 
 from .. import compat
+from ..ldrm_addon import naming
 from . import projection
 
 N_COORD, N_PROJ, N_EMIT, N_OUT = "LDRM Direction", "LDRM Projection", "Emission", "Light Output"
@@ -141,4 +142,4 @@ def set_strength(light: bpy.types.Light) -> None:
 
 
 def bake_first_file(folder: str, pattern: str, first: int) -> str:
-    return os.path.join(folder, pattern.format(frame=first))
+    return os.path.join(folder, naming.frame_file(pattern, first))

@@ -9,36 +9,20 @@ found beside it, file N on scene frame N.
 from __future__ import annotations
 
 import os
-import re
 
 import bpy
 from bpy.props import EnumProperty, IntProperty, StringProperty
 
+from ..ldrm_addon import naming
 from ..ldrm_addon.bake import MANIFEST, load_manifest
 from ..ldrm_addon.cubemap import CubeLayout
 from ..ldrm_addon.errors import BakeIOError, LdrmError, ParameterError
 from .common import PointLightPoll, active_point_light
 from .finish import map_finished
 
-_NUMBERED = re.compile(r"^(.*?)(\d+)(\.[A-Za-z0-9]+)$")
-
-
 def _sequence_range(path: str) -> tuple[int, int] | None:
     """(first, last) file numbers of the contiguous run of numbered siblings that contains ``path``."""
-    folder, name = os.path.split(path)
-    m = _NUMBERED.match(name)
-    if not m:
-        return None
-    head, digits, ext = m.groups()
-    pat = re.compile(re.escape(head) + r"(\d+)" + re.escape(ext) + "$")
-    numbers = {int(mm.group(1)) for f in os.listdir(folder or ".") if (mm := pat.match(f))}
-    n = int(digits)
-    lo = hi = n
-    while lo - 1 in numbers:
-        lo -= 1
-    while hi + 1 in numbers:
-        hi += 1
-    return lo, hi
+    return naming.sequence_range(path, os.listdir(os.path.dirname(path) or "."))
 
 
 def _image_size(path: str) -> tuple[int, int]:
@@ -66,7 +50,7 @@ def attach_file(light, filepath: str, mode: str = "AUTO", border: int = 1, scene
             raise ParameterError(f"{os.path.basename(path)} is not listed in {MANIFEST} beside it; pick one of "
                                  f"its frames")
         first, last = manifest["frames"]["first"], manifest["frames"]["last"]
-        first_file = os.path.join(folder, manifest["file_pattern"].format(frame=first))
+        first_file = os.path.join(folder, naming.frame_file(manifest["file_pattern"], first))
         sequence = mode != "SINGLE" and last > first
         if not sequence:
             first = last = names[os.path.basename(path)]
@@ -81,8 +65,7 @@ def attach_file(light, filepath: str, mode: str = "AUTO", border: int = 1, scene
         sequence = rng is not None and (rng[1] > rng[0] or mode == "SEQUENCE")
         if sequence:
             first, last = rng
-            m = _NUMBERED.match(os.path.basename(path))
-            first_file = os.path.join(folder, f"{m.group(1)}{first:0{len(m.group(2))}d}{m.group(3)}")
+            first_file = naming.sequence_file(path, first)
         else:
             first = last = bpy.context.scene.frame_start
             first_file = path

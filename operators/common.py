@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import os
-import re
 
 import bpy
 
+from ..ldrm_addon import naming
 from ..ldrm_addon.errors import BakeIOError, CancelledError, LdrmError, ParameterError
 
 
@@ -34,18 +34,11 @@ def ldrm_light_objects(scene, only_enabled=True) -> list:
     return out
 
 
-_UNSAFE = re.compile(r'[\x00-\x1f<>:"/\\|?*]')
-
-
-def folder_name(name: str) -> str:
-    """A folder name for a light: its name with only the characters no file system accepts replaced, so
-    'Torch 1', 'Fackel' and non-ASCII names keep their spelling."""
-    clean = _UNSAFE.sub("_", name).strip(" .")
-    return clean or "light"
+folder_name = naming.light_folder_name
 
 
 def _raw_folder(light) -> str:
-    return light.ldrm.directory or f"//ldrm/{folder_name(light.name)}/"
+    return light.ldrm.directory or naming.default_light_folder(light.name)
 
 
 def bake_folder(light) -> str:

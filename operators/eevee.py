@@ -22,7 +22,6 @@ to the values saved when the cluster was made: the light's RNA properties are th
 from __future__ import annotations
 
 import os
-import re
 
 import bpy
 import mathutils
@@ -30,6 +29,7 @@ import numpy as np
 from bpy.props import BoolProperty
 
 from .. import compat
+from ..ldrm_addon import naming
 from ..ldrm_addon.cluster import ClusterFit, SpotCluster, energy_and_colour
 from ..ldrm_addon.cubemap import CubeLayout
 from ..ldrm_addon.errors import BakeIOError, LdrmError, ParameterError
@@ -43,7 +43,6 @@ COPIED = ("shadow_soft_size", "use_shadow", "use_soft_falloff", "use_shadow_jitt
           "shadow_buffer_clip_start", "exposure", "normalize", "use_temperature", "temperature")
 SPOT_TAG = "ldrm_eevee_spot"  # custom property on managed spot objects and data: the spot index
 ACTION_PREFIX = "LDRM EEVEE"
-_NUMBERED = re.compile(r"^(.*\D)?(\d+)(\D*)$")
 
 
 # ----- which map file each frame shows (the Cycles light tree's image user) ---------------------------------
@@ -59,15 +58,7 @@ def _projection_parts(light):
     return tree, tree.nodes["LDRM Map"], s.image
 
 
-def sequence_file(path: str, number: int) -> str:
-    """The file of frame ``number`` of the image sequence whose first file is ``path`` (Blender's rule: the last
-    run of digits in the file name, zero-padded to its width)."""
-    folder, name = os.path.split(path)
-    m = _NUMBERED.match(name)
-    if m is None:
-        raise ParameterError(f"{name} has no frame number in its name, so it cannot be a sequence")
-    head, digits, tail = m.group(1) or "", m.group(2), m.group(3)
-    return os.path.join(folder, f"{head}{number:0{len(digits)}d}{tail}")
+sequence_file = naming.sequence_file
 
 
 def frame_files(light, scene) -> tuple[CubeLayout, list[tuple[int, str]]]:
@@ -83,8 +74,7 @@ def frame_files(light, scene) -> tuple[CubeLayout, list[tuple[int, str]]]:
         return layout, [(scene.frame_current, path)]
     iu = tex.image_user
     start, length, offset = iu.frame_start, max(1, iu.frame_duration), iu.frame_offset
-    m = _NUMBERED.match(os.path.basename(path))
-    if m is None:
+    if naming.split_numbered(os.path.basename(path)) is None:
         raise ParameterError(f"{os.path.basename(path)} has no frame number; re-bake or re-attach the map")
     if iu.use_cyclic:
         frames = range(scene.frame_start, scene.frame_end + 1)
