@@ -6,14 +6,20 @@ a 3D look" while the LDRM does the lighting. Here:
 
 * :func:`build_fan` gives every object that uses the light N planes, children of the light object, each turned
   180/N degrees about the world vertical from the last, all showing one mesh (one rectangle) with one material
-  per light that plays the sequence: ``Emission(colour = sprite RGB x light colour, strength) +
-  Transparent(1 - alpha)``. The light colour comes in through three 'Averaged Value' drivers (single
-  properties, no Python expression: they work with auto-run off), so a green light gives a green flame and a
-  colour change shows at once; *Tint with Light Colour* off leaves the sprite as baked.
-  The EXR is premultiplied, so its RGB is the emission as it is and alpha only says how much of what is
-  behind shows through (the image is read channel-packed, so Blender neither divides nor multiplies by alpha);
-  a straight-alpha PNG's colour is multiplied by its alpha first. Everything is get-or-create: re-running
-  replaces the fan, never duplicates it.
+  per light that plays the sequence. Everything is get-or-create: re-running replaces the fan, never
+  duplicates it.
+* The material (:func:`_build_material`) makes the flame as bright as the fire it is: ``Emission(sprite RGB x
+  light colour, k x light power) + Transparent(1 - occlusion x alpha)``. The radiance follows from the light
+  (:func:`radiance_per_watt`): its power and colour spread over the flame, so the fan radiates what a source of
+  that power and size does, far brighter than the wall it lights. Power, exposure and colour are read by the
+  material itself from the plane's parent, the light object (Object attributes ``parent.data.energy`` etc.:
+  no driver, so they follow live and animated changes, e.g. the coupling keys, with auto-run off); *Tint with
+  Light Colour* off leaves the sprite's colour as baked.
+* Premultiplied alpha: the EXR's RGB is the emission as it is (the image is read channel-packed, so Blender
+  neither divides nor multiplies by alpha); a straight-alpha PNG's colour is multiplied by its alpha first. With
+  the default Occlusion 0 the emission is added over a fully transparent surface: a clean flame only adds
+  light, so no pixel of it darkens what is behind (no dark rim where alpha runs ahead of the emission).
+  Occlusion 1 is the "over" operator, the sprite hiding what is behind by its alpha (a sooty flame).
 * The fan is scenery, not a light: it casts no shadow by default (``visible_shadow``, for Cycles and EEVEE),
   diffuse and volume rays do not see it and Cycles does not sample it as an emitter (the point light already
   carries the flame's light; the fan lighting the scene too would count it twice). Camera, glossy and
@@ -49,17 +55,26 @@ COLLECTION_TAG = "ldrm_flames"
 OWNER_KEY = "ldrm_flame_light"       # on the material, image and mesh: the light they belong to
 ACTION_TAG = "ldrm_flame_action"
 VERSION_KEY = "ldrm_version"
-MATERIAL_VERSION = 2                 # 2: the Light Colour tint
+MATERIAL_VERSION = 3                 # 2: the Light Colour tint; 3: radiance from the light, additive
 GROUP = "LDRM Flame Coupling"        # F-curve group of the coupling keys
 # EEVEE 5.0 needs a transparent render method for the sprite's alpha. 'BLENDED' composites it smoothly at any
 # sample count and writes it to the film's alpha; 'DITHERED' converges only with many samples (measured on a
 # 32 x 64 sprite, mean |alpha - sprite alpha|: blended 0.006 at 1 sample; dithered 0.20 at 1, 0.032 at 16).
 # Blended surfaces are sorted per object (the fan's planes share an origin, so crossing planes composite in
-# object order where both are partly transparent; the opaque core and the sums are unaffected).
+# object order where both are partly transparent; with the default occlusion 0 the fan is purely additive and
+# the order does not matter).
 RENDER_METHOD = "BLENDED"
-N_TEX, N_PREMUL, N_TINT, N_EMIT, N_ONE_MINUS, N_TRANSP, N_ADD, N_OUT = (
-    "Flame Sprite", "Premultiply", "Light Colour", "Flame Emission", "One Minus Alpha", "See Through", "Add",
-    "Material Output")
+# What the material reads from the plane's parent, the light object (Object attributes, see _attribute).
+LIGHT_COLOUR, LIGHT_POWER, LIGHT_EXPOSURE = "parent.data.color", "parent.data.energy", "parent.data.exposure"
+LUMINANCE_KEY = "ldrm_sprite_luminance"   # on the material: mean over the bake's frames of sum(lum(emission))
+HEIGHT_KEY = "ldrm_sprite_height"         # on the material: the baked sprite's height in pixels
+N_TEX, N_PREMUL, N_COLOUR, N_TINT, N_TINTED, N_EMIT = (
+    "Flame Sprite", "Premultiply", "Light Colour", "Tint", "Tinted", "Flame Emission")
+N_POWER, N_EXPOSURE, N_STOPS, N_WATTS, N_RADIANCE, N_STRENGTH = (
+    "Light Power", "Light Exposure", "Exposure Scale", "Watts", "Radiance per Watt", "Strength")
+N_SEE, N_TRANSP, N_ADD, N_OUT = "See Through", "Transparent", "Add", "Material Output"
+NODES = (N_TEX, N_PREMUL, N_COLOUR, N_TINT, N_TINTED, N_EMIT, N_POWER, N_EXPOSURE, N_STOPS, N_WATTS, N_RADIANCE,
+         N_STRENGTH, N_SEE, N_TRANSP, N_ADD, N_OUT)
 
 
 # ----- where the frames go ------------------------------------------------------------------------------------
@@ -135,32 +150,67 @@ def _node(tree, name, idname, location):
     return light_tree.node(tree, name, idname, location, label=True)
 
 
+def _attribute(tree, name, path, location):
+    """An Object attribute node reading ``path`` from the plane object: ``parent.data.<prop>`` is the light the
+    fan belongs to (Cycles and EEVEE resolve the RNA path per object, animated values included; no driver)."""
+    a = _node(tree, name, "ShaderNodeAttribute", location)
+    a.attribute_type = "OBJECT"
+    a.attribute_name = path
+    return a
+
+
+def _math(tree, name, operation, location, *values):
+    m = _node(tree, name, "ShaderNodeMath", location)
+    m.operation = operation
+    for i, v in enumerate(values):
+        if v is not None:
+            m.inputs[i].default_value = v
+    return m
+
+
 def _build_material(mat) -> None:
     tree = mat.node_tree
+    if tree.animation_data is not None:  # version 2's tint drivers: the light's colour is an attribute now
+        for fc in list(tree.animation_data.drivers):
+            tree.animation_data.drivers.remove(fc)
     tree.nodes.clear()
-    tex = _node(tree, N_TEX, "ShaderNodeTexImage", (-700, 0))
+    links = tree.links
+    tex = _node(tree, N_TEX, "ShaderNodeTexImage", (-900, 200))
     tex.interpolation = "Linear"
     tex.extension = "EXTEND"
-    premul = _node(tree, N_PREMUL, "ShaderNodeVectorMath", (-400, 100))
+    premul = _node(tree, N_PREMUL, "ShaderNodeVectorMath", (-600, 300))
     premul.operation = "MULTIPLY"
-    tint = _node(tree, N_TINT, "ShaderNodeVectorMath", (-300, 100))
-    tint.operation = "MULTIPLY"
-    tint.inputs[1].default_value = (1.0, 1.0, 1.0)
-    emit = _node(tree, N_EMIT, "ShaderNodeEmission", (-200, 100))
-    inv = _node(tree, N_ONE_MINUS, "ShaderNodeMath", (-400, -150))
-    inv.operation = "SUBTRACT"
-    inv.inputs[0].default_value = 1.0
-    inv.use_clamp = True
-    transp = _node(tree, N_TRANSP, "ShaderNodeBsdfTransparent", (-200, -150))
-    add = _node(tree, N_ADD, "ShaderNodeAddShader", (50, 0))
-    out = _node(tree, N_OUT, "ShaderNodeOutputMaterial", (250, 0))
+    colour = _attribute(tree, N_COLOUR, LIGHT_COLOUR, (-900, 450))
+    tint = _node(tree, N_TINT, "ShaderNodeVectorMath", (-600, 500))
+    tint.operation = "MULTIPLY_ADD"          # colour x t + (1 - t): t = 1 tints, t = 0 leaves the sprite
+    tinted = _node(tree, N_TINTED, "ShaderNodeVectorMath", (-400, 350))
+    tinted.operation = "MULTIPLY"
+    power = _attribute(tree, N_POWER, LIGHT_POWER, (-900, -100))
+    exposure = _attribute(tree, N_EXPOSURE, LIGHT_EXPOSURE, (-900, -250))
+    stops = _math(tree, N_STOPS, "POWER", (-700, -250), 2.0, None)
+    watts = _math(tree, N_WATTS, "MULTIPLY", (-550, -150))
+    radiance = _math(tree, N_RADIANCE, "MULTIPLY", (-400, -150), None, 0.0)
+    strength = _math(tree, N_STRENGTH, "MULTIPLY", (-250, -150), None, 1.0)
+    emit = _node(tree, N_EMIT, "ShaderNodeEmission", (-100, 200))
+    see = _math(tree, N_SEE, "MULTIPLY_ADD", (-400, -400), None, 0.0, 1.0)   # 1 - occlusion x alpha
+    see.use_clamp = True
+    transp = _node(tree, N_TRANSP, "ShaderNodeBsdfTransparent", (-100, -300))
+    add = _node(tree, N_ADD, "ShaderNodeAddShader", (100, 0))
+    out = _node(tree, N_OUT, "ShaderNodeOutputMaterial", (300, 0))
     out.target = "ALL"
-    links = tree.links
     links.new(tex.outputs["Color"], premul.inputs[0])
-    links.new(premul.outputs["Vector"], tint.inputs[0])
-    links.new(tint.outputs["Vector"], emit.inputs["Color"])
-    links.new(tex.outputs["Alpha"], inv.inputs[1])
-    links.new(inv.outputs["Value"], transp.inputs["Color"])
+    links.new(colour.outputs["Vector"], tint.inputs[0])
+    links.new(premul.outputs["Vector"], tinted.inputs[0])
+    links.new(tint.outputs["Vector"], tinted.inputs[1])
+    links.new(tinted.outputs["Vector"], emit.inputs["Color"])
+    links.new(exposure.outputs["Fac"], stops.inputs[1])
+    links.new(power.outputs["Fac"], watts.inputs[0])
+    links.new(stops.outputs["Value"], watts.inputs[1])
+    links.new(watts.outputs["Value"], radiance.inputs[0])
+    links.new(radiance.outputs["Value"], strength.inputs[0])
+    links.new(strength.outputs["Value"], emit.inputs["Strength"])
+    links.new(tex.outputs["Alpha"], see.inputs[0])
+    links.new(see.outputs["Value"], transp.inputs["Color"])
     links.new(emit.outputs["Emission"], add.inputs[0])
     links.new(transp.outputs["BSDF"], add.inputs[1])
     links.new(add.outputs["Shader"], out.inputs["Surface"])
@@ -173,8 +223,7 @@ def ensure_material(light) -> bpy.types.Material:
     if mat is None:
         mat = bpy.data.materials.new(f"LDRM Flame ({light.name})")
         compat.material_tree(mat)
-    if int(mat.get(VERSION_KEY, 0)) != MATERIAL_VERSION or any(
-            n not in mat.node_tree.nodes for n in (N_TEX, N_PREMUL, N_TINT, N_EMIT, N_TRANSP, N_OUT)):
+    if int(mat.get(VERSION_KEY, 0)) != MATERIAL_VERSION or any(n not in mat.node_tree.nodes for n in NODES):
         image = mat.node_tree.nodes[N_TEX].image if N_TEX in mat.node_tree.nodes else None
         _build_material(mat)
         mat.node_tree.nodes[N_TEX].image = image
@@ -192,31 +241,47 @@ def ensure_material(light) -> bpy.types.Material:
 
 
 def set_tint(mat, light) -> None:
-    """The sprite's colour times the light's colour (Tint with Light Colour), or as baked.
-
-    Each channel of the tint is an 'Averaged Value' driver reading ``light.color[i]``: a single-property driver,
-    no Python expression, so it works in files opened with auto-run off and follows colour changes live."""
-    tree = mat.node_tree
-    sock = tree.nodes[N_TINT].inputs[1]
-    path = sock.path_from_id("default_value")
-    for i in range(3):
-        tree.driver_remove(path, i)
-    if not light.ldrm_flame.tint_with_light:
-        sock.default_value = (1.0, 1.0, 1.0)
-        return
-    for i in range(3):
-        drv = tree.driver_add(path, i).driver
-        drv.type = "AVERAGE"
-        var = drv.variables.new()
-        var.name, var.type = "colour", "SINGLE_PROP"
-        var.targets[0].id_type = "LIGHT"
-        var.targets[0].id = light
-        var.targets[0].data_path = f"color[{i}]"
+    """The sprite's colour times the light's colour (Tint with Light Colour), or as baked. The colour is read
+    by the material itself (an Object attribute, :func:`_attribute`), so it follows colour changes live and
+    needs no driver."""
+    t = 1.0 if light.ldrm_flame.tint_with_light else 0.0
+    tint = mat.node_tree.nodes[N_TINT]
+    tint.inputs[1].default_value = (t, t, t)
+    tint.inputs[2].default_value = (1.0 - t,) * 3
 
 
-def configure_material(mat, image, first: int, count: int, strength: float, file_format: str) -> None:
+def set_look(mat, light) -> None:
+    """The settings the material reads from ``light.ldrm_flame``: tint, strength, occlusion and the radiance per
+    watt of the fan's current size and plane count (:func:`radiance_per_watt`)."""
+    s = light.ldrm_flame
+    nodes = mat.node_tree.nodes
+    set_tint(mat, light)
+    nodes[N_STRENGTH].inputs[1].default_value = s.strength
+    nodes[N_SEE].inputs[1].default_value = -s.occlusion
+    lum = float(mat.get(LUMINANCE_KEY, 0.0))
+    height_px = int(mat.get(HEIGHT_KEY, 0))
+    nodes[N_RADIANCE].inputs[1].default_value = radiance_per_watt(lum, height_px, s.world_height, s.planes)
+
+
+def radiance_per_watt(luminance_sum: float, height_px: int, world_height: float, planes: int) -> float:
+    """Factor from (light power in W) x (sprite emission) to the radiance the fan shows.
+
+    A source of power P radiates P / (4 pi) per steradian (Blender's convention: a point light of radius r seen
+    directly has radiance P / (4 pi x pi r^2), its intensity over its visible disc). The flame has that
+    intensity: its radiance L(x) = k P E(x) integrates over the sprite to P / (4 pi), so
+    ``k = 1 / (4 pi x sum(lum E) x texel area)``, the sum the bake's mean per-frame ``luminance``. A fan of N
+    planes 180/N degrees apart shows on average ``sum |cos| = 2N / pi`` planes' worth of area from the side,
+    which the factor divides out, so the fan as a whole has the light's intensity from every azimuth."""
+    if not luminance_sum > 0.0 or height_px <= 0:
+        return 0.0
+    texel = (world_height / height_px) ** 2
+    return 1.0 / (4.0 * math.pi * luminance_sum * texel * (2.0 * max(1, planes) / math.pi))
+
+
+def configure_material(mat, image, first: int, count: int, file_format: str, manifest: dict) -> None:
     """Point the material at the sequence: scene frame f shows file f for f in first..first+count-1 (held
-    outside), as node_groups/projection.configure_projection maps the LDRM sequence."""
+    outside), as node_groups/projection.configure_projection maps the LDRM sequence. The bake's mean
+    emission per frame (``luminance`` in the manifest) calibrates the radiance (:func:`radiance_per_watt`)."""
     tree = mat.node_tree
     tex = tree.nodes[N_TEX]
     tex.image = image
@@ -233,7 +298,9 @@ def configure_material(mat, image, first: int, count: int, strength: float, file
         premul.inputs[1].default_value = (1.0, 1.0, 1.0)
     else:
         tree.links.new(tex.outputs["Alpha"], premul.inputs[1])
-    tree.nodes[N_EMIT].inputs["Strength"].default_value = strength
+    lum = [float(e.get("luminance", 0.0)) for e in manifest.get("files", [])]
+    mat[LUMINANCE_KEY] = float(np.mean(lum)) if lum else 0.0
+    mat[HEIGHT_KEY] = int(manifest["parameters"]["height"])
 
 
 def _quad(light, aspect: float, source_y: float):
@@ -443,21 +510,17 @@ def on_shadow(light, scene) -> None:
             p.visible_shadow = light.ldrm_flame.cast_shadow
 
 
-def on_strength(light, scene) -> None:
+def on_look(light, scene) -> None:
+    """Strength, tint or occlusion changed: the material reads them (no re-bake)."""
     mat = light.ldrm_flame.material
-    if mat is not None and N_EMIT in mat.node_tree.nodes:
-        mat.node_tree.nodes[N_EMIT].inputs["Strength"].default_value = light.ldrm_flame.strength
-
-
-def on_tint(light, scene) -> None:
-    mat = light.ldrm_flame.material
-    if mat is not None and N_TINT in mat.node_tree.nodes:
-        set_tint(mat, light)
+    if mat is not None and all(n in mat.node_tree.nodes for n in NODES):
+        set_look(mat, light)
 
 
 def on_geometry(light, scene) -> None:
     if light.ldrm_flame.mesh is not None:
         ensure_mesh(light)
+    on_look(light, scene)  # the radiance per watt follows the sprite's size in the scene
 
 
 def on_planes(light, scene) -> None:
@@ -466,6 +529,7 @@ def on_planes(light, scene) -> None:
     for obj in _users(light):
         if fan_planes(obj):
             build_fan(obj, scene)
+    on_look(light, scene)  # the radiance per watt divides by the plane count
 
 
 _syncing: set = set()  # lights whose coupling is being written (apply_coupling sets rest_energy, which calls back)
@@ -494,9 +558,9 @@ def show_flame(obj, scene, folder: str, manifest: dict, file_format: str) -> dic
     p = manifest["parameters"]
     mat = ensure_material(light)
     img = ensure_image(light, os.path.join(folder, frame_file(pattern, first)), file_format)
-    configure_material(mat, img, first, last - first + 1, s.strength, file_format)
-    set_tint(mat, light)
+    configure_material(mat, img, first, last - first + 1, file_format, manifest)
     ensure_mesh(light, aspect=p["width"] / p["height"], source_y=p["source_y"])
+    set_look(mat, light)
     s.enabled = True
     s.baked_first, s.baked_last = first, last
     planes = []

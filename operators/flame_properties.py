@@ -72,16 +72,23 @@ class LdrmFlameSettings(bpy.types.PropertyGroup):
                         "base at the light, negative values lower the flame below it"),
         "strength": FloatProperty(
             name="Emission Strength", default=1.0, min=0.0, soft_max=20.0,
-            update=_update(flame_data.on_strength),
-            description="Multiplies the sprite's baked emission as the camera sees it (the fan lights nothing: "
-                        "the light itself does)"),
+            update=_update(flame_data.on_look),
+            description="Multiplies the flame's brightness. At 1 the flame is as bright as a source of the "
+                        "light's power and colour spread over the flame's visible area is (it follows Power and "
+                        "Colour live; the fan lights nothing: the light itself does)"),
+        "occlusion": FloatProperty(
+            name="Occlusion", default=0.0, min=0.0, max=1.0, subtype="FACTOR", update=_update(flame_data.on_look),
+            description="How much the flame hides what is behind it, by its alpha. 0: a clean flame only adds "
+                        "light (premultiplied emission over a fully transparent surface); 1: as opaque as its "
+                        "alpha, like a sooty flame"),
         "tint_with_light": BoolProperty(
-            name="Tint with Light Colour", default=True, update=_update(flame_data.on_tint),
+            name="Tint with Light Colour", default=True, update=_update(flame_data.on_look),
             description="Multiply the sprite's colour by the light's colour, live (a white light shows the "
                         "flame as baked; a green light, e.g. the Magic Flame preset, a green flame)"),
         "cast_shadow": BoolProperty(
             name="Cast Shadow", default=False, update=_update(flame_data.on_shadow),
-            description="Let the fan cast shadows. Off by default: the fan sits at the light and would shadow "
+            description="Let the fan cast shadows, as dark as its Occlusion (a clean flame, Occlusion 0, "
+                        "hides nothing and casts none). Off by default: the fan sits at the light and would shadow "
                         "its own light"),
         "couple_intensity": BoolProperty(
             name="Couple Light to Flame", default=False, update=_update(flame_data.on_coupling),

@@ -2,8 +2,10 @@
 
 Sprites are tiny (32 x 64 px, frames 1-4, classic model) and so are the renders. The exact render check looks
 at a fan of two planes square-on through an orthographic camera whose pixels are the sprite's texels: plane 0
-fills the frame and plane 1 is edge-on (invisible), so every pixel must show its texel, premultiplied, over a
-transparent film. EEVEE gets one render (its first costs a shader compile of about 20 s here).
+fills the frame and plane 1 is edge-on (invisible), so every pixel must show its texel, premultiplied and
+scaled to the light's radiance (:func:`_radiance_scale`), over a transparent film; with Occlusion 1 the film's
+alpha is the sprite's. EEVEE gets one render (its first costs a shader compile of about 20 s here). The flame
+in front of a lit wall is ``test_flame_render.py``.
 """
 
 import json
@@ -32,6 +34,7 @@ SHADOW_CONTROL_MIN = 0.02        # with Cast Shadow on, the floor must darken by
 
 
 def _scene(tmp_path, planes=3, location=(0.0, 0.0, 0.0), **flame):
+    flame.setdefault("occlusion", 1.0)  # the film's alpha shows the sprite's coverage
     scene = bpy.context.scene
     scene.frame_start, scene.frame_end = FRAMES
     obj = bh.add_point_light("Torch", energy=100.0, location=location)
@@ -53,6 +56,18 @@ def _counts():
 
 def _planes(ldrm, obj):
     return ldrm.operators.flame.fan_planes(obj)
+
+
+def _radiance_scale(obj, folder):
+    """What the material multiplies the sprite's emission by, from first principles: the light's power P spread
+    so the fan radiates P / (4 pi) per steradian (Blender: a point light of radius r seen directly has radiance
+    P / (4 pi x pi r^2)), over the sprite's mean emission x texel area, and over the 2N / pi planes' worth of
+    area a fan of N planes shows on average."""
+    manifest = json.loads((folder / "manifest.json").read_text())
+    light, s = obj.data, obj.data.ldrm_flame
+    lum = np.mean([e["luminance"] for e in manifest["files"]])
+    texel = (s.world_height / manifest["parameters"]["height"]) ** 2
+    return light.energy * 2.0 ** light.exposure / (4 * math.pi * lum * texel * 2 * s.planes / math.pi)
 
 
 # ----- the fan ---------------------------------------------------------------------------------------------
@@ -202,8 +217,10 @@ def test_fan_renders_the_sprite_in_cycles(ldrm, tmp_path):
     scene, obj = _scene(tmp_path, planes=2)
     assert bpy.ops.ldrm.bake_flame() == {"FINISHED"}
     _front_view(scene, obj.data)
+    k = _radiance_scale(obj, tmp_path / "flame")
     ref = _canvas(tmp_path / "flame" / "flame_0002.exr")
     img = _render_rgba(tmp_path / "cycles.exr", 2)
+    img[..., :3] /= k
     err = np.abs(img - ref).max(axis=(0, 1))
     other = np.abs(img - _canvas(tmp_path / "flame" / "flame_0003.exr")).max()
     flipped = np.abs(img - ref[::-1]).max()
@@ -215,11 +232,22 @@ def test_fan_renders_the_sprite_in_cycles(ldrm, tmp_path):
     # Strength scales the emission, not the coverage (a live change of the material).
     obj.data.ldrm_flame.strength = 2.0
     img2 = _render_rgba(tmp_path / "cycles2.exr", 2)
-    assert np.abs(img2[..., :3] - 2.0 * ref[..., :3]).max() < 2 * CYCLES_EXACT_TOL
+    assert np.abs(img2[..., :3] / k - 2.0 * ref[..., :3]).max() < 2 * CYCLES_EXACT_TOL
     assert np.abs(img2[..., 3] - ref[..., 3]).max() < CYCLES_EXACT_TOL
     # Three planes: the two new ones at +-60 degrees overlap plane 0; the surroundings stay transparent.
+    # Occlusion 0 (the default): the flame only adds light; the film stays transparent, the emission is the same.
+    obj.data.ldrm_flame.strength = 1.0
+    obj.data.ldrm_flame.occlusion = 0.0
+    add = _render_rgba(tmp_path / "additive.exr", 2)
+    print(f"occlusion 0: film alpha max {add[..., 3].max():.4f}, max |RGB/k - sprite| "
+          f"{np.abs(add[..., :3] / k - ref[..., :3]).max():.4f}")
+    assert add[..., 3].max() < CYCLES_EXACT_TOL
+    assert np.abs(add[..., :3] / k - ref[..., :3]).max() < CYCLES_EXACT_TOL
+    obj.data.ldrm_flame.occlusion = 1.0
     obj.data.ldrm_flame.planes = 3
-    _region_checks(_render_rgba(tmp_path / "cycles3.exr", 2), ref[..., 3], "Cycles, 3 planes")
+    img3 = _render_rgba(tmp_path / "cycles3.exr", 2)
+    img3[..., :3] /= _radiance_scale(obj, tmp_path / "flame")
+    _region_checks(img3, ref[..., 3], "Cycles, 3 planes")
 
 
 TINT = (0.25, 1.0, 0.45)  # the Magic Flame preset's light colour
@@ -231,10 +259,12 @@ def test_the_sprite_takes_the_lights_colour_live_and_with_auto_run_off(ldrm, tmp
     assert bpy.ops.ldrm.bake_flame() == {"FINISHED"}
     _front_view(scene, obj.data)
     ref = _canvas(tmp_path / "flame" / "flame_0002.exr")
+    ref[..., :3] *= _radiance_scale(obj, tmp_path / "flame")
     want = ref[..., :3] * np.array(TINT)
+    peak = ref[..., :3].max()
 
-    def err(img, rgb):
-        return max(np.abs(img[..., :3] - rgb).max(), np.abs(img[..., 3] - ref[..., 3]).max())
+    def err(img, rgb):  # relative to the brightest texel
+        return max(np.abs(img[..., :3] - rgb).max() / peak, np.abs(img[..., 3] - ref[..., 3]).max())
 
     tinted = err(_render_rgba(tmp_path / "tint.exr", 2), want)
     obj.data.color = (1.0, 1.0, 1.0)                       # a live change, no re-bake
@@ -243,12 +273,15 @@ def test_the_sprite_takes_the_lights_colour_live_and_with_auto_run_off(ldrm, tmp
     obj.data.ldrm_flame.tint_with_light = False
     untinted = err(_render_rgba(tmp_path / "off.exr", 2), ref[..., :3])
     obj.data.ldrm_flame.tint_with_light = True
-    # The tint is an 'Averaged Value' driver (no Python): it must work in a file opened with auto-run off.
+    # The material reads the colour itself (an Object attribute of the plane's parent, no driver at all): it
+    # must work in a file opened with auto-run off.
+    tree = obj.data.ldrm_flame.material.node_tree
+    assert tree.animation_data is None or not tree.animation_data.drivers
     path = tmp_path / "tint.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(path))
     bpy.ops.wm.open_mainfile(filepath=str(path), use_scripts=False)
     reopened = err(_render_rgba(tmp_path / "reopened.exr", 2), want)
-    print(f"max |render - sprite x light colour|: tinted {tinted:.4f}, white light {white:.4f}, tint off "
+    print(f"max |render - sprite x light colour| / peak: tinted {tinted:.4f}, white light {white:.4f}, tint off "
           f"{untinted:.4f}, reopened with auto-run off {reopened:.4f}")
     assert max(tinted, white, untinted, reopened) < CYCLES_EXACT_TOL
     assert err(_render_rgba(tmp_path / "check.exr", 2), ref[..., :3]) > 10 * CYCLES_EXACT_TOL  # it is tinted
@@ -268,6 +301,8 @@ def test_png_sprites_are_premultiplied_in_the_material(ldrm, tmp_path):
     a = rgba[..., 3:]
     want = np.where(a > 0, np.minimum(emission / np.where(a > 0, a, 1.0), 1.0) * a, 0.0)  # PNG clips colour at 1
     img = img[MARGIN:-MARGIN, MARGIN:-MARGIN]
+    # the PNG sprite is calibrated by the bake's (unclipped) emission, like the EXR
+    img[..., :3] /= _radiance_scale(obj, tmp_path / "flame")
     err = np.abs(img[..., :3] - want).max()
     print(f"PNG16 sprite: max |render - min(colour, 1) x alpha| {err:.4f}, alpha {np.abs(img[..., 3:] - a).max():.4f}")
     assert err < CYCLES_EXACT_TOL and np.abs(img[..., 3:] - a).max() < CYCLES_EXACT_TOL
@@ -282,6 +317,7 @@ def test_fan_renders_in_eevee(ldrm, tmp_path):
     scene.render.filter_size = 0.0
     ref = _canvas(tmp_path / "flame" / "flame_0002.exr")
     img = _render_rgba(tmp_path / "eevee.exr", 2)
+    img[..., :3] /= _radiance_scale(obj, tmp_path / "flame")
     sums = img.sum(axis=(0, 1)) / ref.sum(axis=(0, 1))
     print(f"EEVEE / sprite: sum of R {sums[0]:.4f}, G {sums[1]:.4f}, alpha {sums[3]:.4f}; max |diff| "
           f"{np.abs(img - ref).max():.3f}, mean {np.abs(img - ref).mean():.4f}")
@@ -308,12 +344,15 @@ def test_fan_casts_no_shadow(ldrm, tmp_path):
     for p in planes:
         p.hide_render = False
     obj.data.ldrm_flame.cast_shadow = True
+    obj.data.ldrm_flame.occlusion = 0.0
+    clean = bh.render(tmp_path / "clean.exr", 2)   # a clean flame hides nothing, so it casts no shadow either
+    obj.data.ldrm_flame.occlusion = 1.0
     casting = bh.render(tmp_path / "casting.exr", 2)
     diff = bh.rel_diff(shown, hidden)
     y_hid, y_cast = bh.luminance(hidden), bh.luminance(casting)
     dark = float((y_hid - y_cast).sum() / y_hid.sum())
     print(f"floor, fan shown vs hidden: {diff:.2e} (< {SHADOW_TOL}); with Cast Shadow it darkens by {dark:.3f}")
-    assert diff < SHADOW_TOL
+    assert diff < SHADOW_TOL and bh.rel_diff(clean, hidden) < SHADOW_TOL
     assert dark > SHADOW_CONTROL_MIN  # the test can see a shadow when there is one
 
 
