@@ -2,8 +2,11 @@
 
     python -m ldrm_addon bake-ldrm --out DIR --frames 1-48 --size 64|auto [--seed S] [--frequency F] ...
     python -m ldrm_addon bake-flame --out DIR --frames 1-48 --width 128 --height 256 --model classic|lbm ...
-    python -m ldrm_addon bake-scene FILE.blend [--frames A-B] [--lights NAME ...] [--jobs N] [--save]
     python -m ldrm_addon report [--quick]
+
+Commands that need Blender have their front door on the Blender side, beside the code they run:
+``blender -c ldrm bake FILE.blend ...`` or, with the bpy module, ``python operators/standalone.py bake FILE.blend
+...`` (operators/batch.py); the rendered-wall part of the report is ``python benchmarks/report_render.py``.
 
 Every field of :class:`~ldrm_addon.params.LdrmParams` (bake-ldrm) and :class:`~ldrm_addon.flame.FlameParams`
 (bake-flame) is an option, documented from the same text as the Blender tooltips. Exit status 0 on success,
@@ -97,22 +100,9 @@ def _cmd_bake_ldrm(args) -> int:
     return 0
 
 
-def _cmd_bake_scene(args) -> int:
-    """Run the extension's batch command (operators/batch.py) with the bpy module, in a child process: the engine
-    itself never imports bpy."""
-    import subprocess
-    from pathlib import Path
-
-    script = Path(__file__).resolve().parent.parent / "operators" / "standalone.py"
-    if not script.is_file():
-        raise ParameterError(f"bake-scene needs the ldrm extension's folder around this engine ({script} is "
-                             f"missing); run it from the repository or use 'blender -c ldrm bake'")
-    return subprocess.call([sys.executable, str(script), "bake", *args.rest])
-
-
 def _cmd_report(args) -> int:
     from . import report
-    report.run(args.out, quick=args.quick, render=args.render)
+    report.run(args.out, quick=args.quick)
     return 0
 
 
@@ -142,8 +132,9 @@ def _cmd_bake_flame(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="python -m ldrm_addon",
-                                     description="ldrm: Local Dynamic Radiance Maps for fire light "
-                                                 "(bakes without Blender).")
+                     description="ldrm: Local Dynamic Radiance Maps for fire light (bakes without Blender).",
+                     epilog="Baking the LDRM lights of a .blend needs Blender: 'blender -c ldrm bake FILE.blend "
+                            "...', or with the bpy module 'python operators/standalone.py bake FILE.blend ...'.")
     parser.add_argument("--version", action="version", version=f"ldrm {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     p = sub.add_parser("bake-ldrm", help="bake an animated radiance cube map (EXR atlas per frame + manifest)",
@@ -168,12 +159,6 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"with --size auto: the largest allowed lookup error, a fraction of the radiance range. "
                         f"Default: {DEFAULT_TOLERANCE:g}")
     p.set_defaults(func=_cmd_bake_ldrm)
-    s = sub.add_parser("bake-scene", help="bake and attach the LDRM lights of a .blend (uses the bpy module)",
-                       description="Same as 'blender -c ldrm bake': bake the LDRM lights of FILE.blend and attach "
-                                   "them, with the bpy module. Options: FILE.blend [--frames A-B] [--lights NAME "
-                                   "...] [--jobs N] [--save] [--chunk C-D] [--scene NAME] [--quiet].")
-    s.add_argument("rest", nargs=argparse.REMAINDER, help="FILE.blend and the batch options")
-    s.set_defaults(func=_cmd_bake_scene)
     r = sub.add_parser("report", help="speed against error: time per frame and lookup error per cube size and "
                                       "octave count, and flame lattice size against time and error, as tables, "
                                       "CSV, Markdown and PNG plots",
@@ -185,8 +170,6 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", default="out/report", metavar="DIR", help="where the CSV, Markdown and PNG go "
                                                                       "(default out/report)")
     r.add_argument("--quick", action="store_true", help="fewer sizes and samples (seconds instead of minutes)")
-    r.add_argument("--render", action="store_true", help="also measure the error on a rendered wall (tiny Cycles "
-                                                         "renders; needs the bpy module)")
     r.set_defaults(func=_cmd_report)
     q = sub.add_parser("bake-flame", help="bake a flame sprite sequence (RGBA EXR or PNG per frame + manifest)",
                        description="Bake a flame sprite sequence, the paper's lattice fire (classic) or a "

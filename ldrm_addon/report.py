@@ -3,9 +3,9 @@
 For LDRM cube sizes (16 to 1024) x octave counts, the bake time per frame (compute and file writing) and the
 lookup error against the continuous LDRM function (:func:`ldrm_addon.autosize.measure_error`: random directions,
 the renderer's face selection and bilinear filtering, max and RMS relative to the radiance range). Printed as a
-table, written as CSV and Markdown, and plotted to a PNG (time per frame against max error, log-log). With
-``render``, a subset is also measured at the rendered-wall level: tiny Cycles renders against a high-resolution
-reference (``benchmarks/report_render.py``, which needs the bpy module). The flame part
+table, written as CSV and Markdown, and plotted to a PNG (time per frame against max error, log-log). The
+rendered-wall level needs Blender and has its own front door beside the renders it makes
+(``python benchmarks/report_render.py``: tiny Cycles renders against a high-resolution reference). The flame part
 (:mod:`.flame_report`): lattice size against time per frame and against the error of the flame's shape and
 flicker relative to a high-resolution lattice, also as table, CSV, Markdown and plot.
 
@@ -156,22 +156,7 @@ LDRM_COLUMNS = [("octaves", "octaves", "d"), ("size", "face size", "d"), ("compu
                 ("max_error", "max error", ".2e"), ("rms_error", "RMS error", ".2e")]
 
 
-def render_subset(out: Path, quick: bool) -> int:
-    """The rendered-wall error (needs the bpy module): benchmarks/report_render.py in a child process."""
-    import subprocess
-    import sys
-
-    script = Path(__file__).resolve().parent.parent / "benchmarks" / "report_render.py"
-    if not script.is_file():
-        print(f"skipping the rendered-wall error: {script} is not here (it ships with the repository)")
-        return 0
-    sizes = "16,32,64" if quick else "16,32,64,128,256"
-    return subprocess.call([sys.executable, str(script), "--out", str(out), "--sizes", sizes,
-                            "--reference", "256" if quick else "512"])
-
-
-def run(out: str | os.PathLike, quick: bool = False, include_flame: bool = True, stream=None,
-        render: bool = False) -> dict:
+def run(out: str | os.PathLike, quick: bool = False, include_flame: bool = True, stream=None) -> dict:
     import sys
 
     stream = stream or sys.stdout
@@ -209,7 +194,5 @@ def run(out: str | os.PathLike, quick: bool = False, include_flame: bool = True,
             out / "flame_speed_error.png", fseries, "time per frame (ms)", "RMS error of the mean flame",
             "Flame: time per frame against shape error (labels: lattice)"))
         result["flame"] = frows
-    if render:
-        result["render_status"] = render_subset(out, quick)
     print(f"written to {out} in {time.perf_counter() - t0:.0f} s", file=stream)
     return result

@@ -1,6 +1,6 @@
 """Run ldrm's batch command with the ``bpy`` module instead of a Blender binary.
 
-    python operators/standalone.py bake FILE.blend [options]      (what ``python -m ldrm_addon bake-scene`` runs)
+    python operators/standalone.py bake FILE.blend [options]      (= blender -b -c ldrm bake FILE.blend [options])
 
 Loads this extension from its folder as the package ``ldrm``, registers it in the bpy module, and runs
 :func:`operators.batch.run`, the same code as ``blender -c ldrm``.
@@ -38,7 +38,7 @@ def main(argv) -> int:
         return 2
     sys.modules["ldrm"].register()
     batch = importlib.import_module("ldrm.operators.batch")
-    return batch.run(argv, prog="python -m ldrm_addon bake-scene")
+    return batch.run(argv, prog="python operators/standalone.py")
 
 
 if __name__ == "__main__":

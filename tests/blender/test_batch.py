@@ -1,4 +1,4 @@
-"""Batch baking (issue 5): ``blender -c ldrm bake`` / ``python -m ldrm_addon bake-scene``, render-farm chunks
+"""Batch baking (issue 5): ``blender -c ldrm bake`` / ``python operators/standalone.py bake``, render-farm chunks
 compiled by the Flamenco job type, and bad input that gets a one-line reason and loses nothing."""
 
 import json
@@ -14,6 +14,8 @@ import blender_helpers as bh
 from ldrm_addon.imageio import sha256_file
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+# The bpy-module front door of the batch command (= blender -b -c ldrm bake ...).
+STANDALONE = os.path.join(ROOT, "operators", "standalone.py")
 
 
 def _batch(ldrm):
@@ -56,7 +58,7 @@ def test_bake_scene_command_line_with_spaces_and_non_ascii_path(ldrm, tmp_path):
     folder = tmp_path / "Szene mit Leerzeichen ü"
     folder.mkdir()
     blend = _scene_file(folder / "Fackel Ω.blend", lights=("Fackel ö",))
-    r = subprocess.run([sys.executable, "-m", "ldrm_addon", "bake-scene", blend, "--frames", "2-4", "--quiet"],
+    r = subprocess.run([sys.executable, STANDALONE, "bake", blend, "--frames", "2-4", "--quiet"],
                        cwd=ROOT, capture_output=True, text=True, env={**os.environ})
     assert r.returncode == 0, r.stderr
     assert sorted(os.listdir(folder / "ldrm" / "Fackel ö")) == ["ldrm_0002.exr", "ldrm_0003.exr",
@@ -125,7 +127,7 @@ def test_file_opened_with_auto_run_off_bakes(ldrm, tmp_path, capsys):
 @pytest.mark.skipif(shutil.which("node") is None, reason="the Flamenco job compiler test needs node")
 def test_flamenco_chunks_run_locally_equal_a_full_bake(ldrm, tmp_path):
     """Compile a job with the shipped Flamenco job type, run its task commands here (with the bpy module in
-    place of a Blender binary: 'blender -b -y -c ldrm bake FILE ARGS' -> 'python -m ldrm_addon bake-scene FILE
+    place of a Blender binary: 'blender -b -y -c ldrm bake FILE ARGS' -> 'python operators/standalone.py bake FILE
     ARGS'), chunks in reverse order, then the finishing task: the bake equals one full bake."""
     farm, single = tmp_path / "farm", tmp_path / "single"
     farm.mkdir()
@@ -144,7 +146,7 @@ def test_flamenco_chunks_run_locally_equal_a_full_bake(ldrm, tmp_path):
         (cmd,) = task["commands"]
         p = cmd["params"]
         assert cmd["name"] == "blender-render" and p["argsBefore"] == ["-c", "ldrm", "bake"]
-        res = subprocess.run([sys.executable, "-m", "ldrm_addon", "bake-scene", p["blendfile"], *p["args"],
+        res = subprocess.run([sys.executable, STANDALONE, "bake", p["blendfile"], *p["args"],
                               "--quiet"], cwd=ROOT, capture_output=True, text=True)
         assert res.returncode == 0, res.stderr
 
@@ -152,7 +154,7 @@ def test_flamenco_chunks_run_locally_equal_a_full_bake(ldrm, tmp_path):
         run_task(task)
     assert not (farm / "ldrm" / "Torch").exists(), "chunks alone must not commit the bake"
     run_task(tasks[-1])
-    res = subprocess.run([sys.executable, "-m", "ldrm_addon", "bake-scene", str(single / "shot.blend"),
+    res = subprocess.run([sys.executable, STANDALONE, "bake", str(single / "shot.blend"),
                           "--quiet"], cwd=ROOT, capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
     assert _hashes(farm / "ldrm" / "Torch") == _hashes(single / "ldrm" / "Torch")
