@@ -1,6 +1,6 @@
 """A cluster of spot lights that approximates an LDRM frame: the LDRM for renderers without light node trees.
 
-EEVEE ignores light node trees (FACTS.md), so it cannot project the radiance cube map. It does render spot lights
+EEVEE ignores light node trees (docs/paper_parameters.md; tests/blender/test_eevee.py), so it cannot project the radiance cube map. It does render spot lights
 with real shadows, and a spot of power P emits, toward a direction at angle theta from its axis, exactly what a
 point light of power P emits times Blender's spot attenuation (Cycles ``spot_light_attenuation`` in
 ``intern/cycles/kernel/light/spot.h``; EEVEE ``Light::shape_parameters_set``, ``spot_mul`` / ``spot_bias``;

@@ -1,8 +1,8 @@
 """The node tree of an LDRM point light: Emission colour = projection(TexCoord > Normal) x strength.
 
 Texture Coordinate > Normal in a light's node tree is the direction from the light's centre in the light
-object's local space (measured, FACTS.md), so the map turns with the lamp. Cycles honours this tree; EEVEE
-ignores light node trees. Nodes are found by name and created only when missing, so attaching twice never
+object's local space (measured: tests/blender/test_projection.py), so the map turns with the lamp. Cycles
+honours this tree; EEVEE ignores light node trees. Nodes are found by name and created only when missing, so attaching twice never
 duplicates anything.
 """
 

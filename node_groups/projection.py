@@ -218,7 +218,7 @@ def configure_projection(tree: bpy.types.NodeTree, image: bpy.types.Image, face_
     tex.interpolation = interpolation
     iu = tex.image_user
     if sequence:
-        # Scene frame f shows file (f - frame_start + 1) + frame_offset (measured, FACTS.md); hold the last
+        # Scene frame f shows file (f - frame_start + 1) + frame_offset (measured: tests/blender/test_operators.py, test_attach_a_command_line_sequence_plays_file_n_on_frame_n); hold the last
         # frame past the end rather than wrapping, so a longer scene does not jump back.
         iu.frame_start = first
         iu.frame_duration = count

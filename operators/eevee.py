@@ -1,6 +1,6 @@
 """The EEVEE path: an LDRM light shown in EEVEE as a cluster of spot lights fitted to its cube map, frame by frame.
 
-EEVEE ignores light node trees (FACTS.md), so the point light's projected map is invisible there. This module
+EEVEE ignores light node trees (docs/paper_parameters.md; tests/blender/test_eevee.py), so the point light's projected map is invisible there. This module
 builds, per LDRM light, spots at the light's centre (parented to each object that uses the light, so they follow
 its rotation and its dancing-shadow motion) whose energies and colours are keyframed per frame from
 :class:`ldrm_addon.cluster.ClusterFit` fits of the very map files the Cycles light tree plays. Spots cast real

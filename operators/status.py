@@ -19,6 +19,10 @@ from bpy.props import FloatProperty, IntProperty, StringProperty
 
 from ..ldrm_addon.bake import MANIFEST, load_manifest
 from ..ldrm_addon.errors import LdrmError
+from .common import bake_folder
+from .flame_data import flame_folder
+from .flame_properties import flame_params
+from .properties import ldrm_params
 
 # Float properties are float32; a parameter counts as changed beyond this relative difference.
 REL_TOL = 1e-6
@@ -96,9 +100,6 @@ def _summary(manifest: dict, nbytes: int, mtime: float, changed: list[str], scen
 def ldrm_status(light, scene) -> dict | None:
     """The light's LDRM bake: ``first``, ``last``, ``size`` (face texels), ``bytes``, ``time`` (epoch s),
     ``outdated`` and ``reasons`` (changed parameter names); None when nothing is baked where the light bakes."""
-    from .common import bake_folder
-    from .properties import ldrm_params
-
     try:
         read = _read(bake_folder(light))
     except LdrmError:
@@ -120,11 +121,6 @@ def ldrm_status(light, scene) -> dict | None:
 
 def flame_status(light, scene) -> dict | None:
     """The same for the light's flame bake (``size`` is (width, height) in pixels); None without one."""
-    try:
-        from .flame import flame_folder
-        from .flame_properties import flame_params
-    except ImportError:
-        return None
     try:
         read = _read(flame_folder(light))
     except LdrmError:

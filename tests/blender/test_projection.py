@@ -18,7 +18,7 @@ W, H = 128, 64                 # panorama: 2.8 degrees a pixel
 # A pixel filter this narrow puts every sample at the pixel centre, so a pixel shows the direction that
 # equirect_directions() gives it instead of an average over its footprint (which mixes faces at an edge).
 SHARP_FILTER = 0.01
-FACE_HIT_MIN = 0.99            # issue: >= 99 % of pixels on the predicted face (FACTS: 99.97 % measured)
+FACE_HIT_MIN = 0.99            # issue: >= 99 % of pixels on the predicted face (99.97 % measured with a direction-coded atlas)
 FACE_HIT_AWAY_MIN = 0.999      # beyond EDGE_MARGIN_DEG from an edge, the face choice is not in doubt at all
 EDGE_MARGIN_DEG = 3.0
 ROLL_SAME_MIN = 0.97           # issue: >= 97 % of pixels classify the same after a 90-degree turn
