@@ -14,7 +14,15 @@ row = 1 for negative faces. Blender's image V runs bottom-up, so V = 1 - py / he
 
 from __future__ import annotations
 
+import os
+from dataclasses import dataclass
+
 import bpy
+
+from ..ldrm_addon import naming
+from ..ldrm_addon.errors import ParameterError
+
+N_MAP = "LDRM Map"  # the group's Image Texture node
 
 UV_GROUP = "LDRM Cube Atlas UV"
 PROJECTION_GROUP = "LDRM Cubemap Projection"
@@ -163,8 +171,8 @@ def _relink_users(uv_tree: bpy.types.NodeTree) -> None:
             continue
         if "Direction" in node.inputs and not node.inputs["Direction"].is_linked and "Group Input" in g.nodes:
             g.links.new(g.nodes["Group Input"].outputs["Direction"], node.inputs["Direction"])
-        if "UV" in node.outputs and not node.outputs["UV"].is_linked and "LDRM Map" in g.nodes:
-            g.links.new(node.outputs["UV"], g.nodes["LDRM Map"].inputs["Vector"])
+        if "UV" in node.outputs and not node.outputs["UV"].is_linked and N_MAP in g.nodes:
+            g.links.new(node.outputs["UV"], g.nodes[N_MAP].inputs["Vector"])
         for key, sock in (("ldrm_face_size", "Face Size"), ("ldrm_border", "Border")):
             if key in g and sock in node.inputs:
                 node.inputs[sock].default_value = float(g[key])
@@ -179,7 +187,7 @@ def _build_projection(tree: bpy.types.NodeTree) -> None:
     uv.name = uv.label = "Atlas UV"
     uv.location = (-300, 0)
     tex = tree.nodes.new("ShaderNodeTexImage")
-    tex.name = tex.label = "LDRM Map"
+    tex.name = tex.label = N_MAP
     tex.location = (-50, 0)
     tex.interpolation = "Linear"
     tex.extension = "EXTEND"
@@ -199,9 +207,9 @@ def ensure_projection_group(existing: bpy.types.NodeTree | None, label: str) -> 
         tree = bpy.data.node_groups.new(f"{PROJECTION_GROUP} ({label})", "ShaderNodeTree")
     uv = tree.nodes.get("Atlas UV")
     if _version(tree) != PROJECTION_VERSION or uv is None or _version(uv.node_tree) != UV_VERSION:
-        image = tree.nodes["LDRM Map"].image if "LDRM Map" in tree.nodes else None
+        image = tree.nodes[N_MAP].image if N_MAP in tree.nodes else None
         _build_projection(tree)
-        tree.nodes["LDRM Map"].image = image
+        tree.nodes[N_MAP].image = image
     return tree
 
 
@@ -213,18 +221,67 @@ def configure_projection(tree: bpy.types.NodeTree, image: bpy.types.Image, face_
     uv.inputs["Face Size"].default_value = float(face_size)
     uv.inputs["Border"].default_value = float(border)
     tree["ldrm_face_size"], tree["ldrm_border"] = int(face_size), int(border)
-    tex = tree.nodes["LDRM Map"]
+    tex = tree.nodes[N_MAP]
     tex.image = image
     tex.interpolation = interpolation
     iu = tex.image_user
     if sequence:
-        # Scene frame f shows file (f - frame_start + 1) + frame_offset (measured: tests/blender/test_operators.py, test_attach_a_command_line_sequence_plays_file_n_on_frame_n); hold the last
-        # frame past the end rather than wrapping, so a longer scene does not jump back.
+        # Scene frame f shows file (f - frame_start + 1) + frame_offset (measured: tests/blender/
+        # test_operators.py::test_attach_a_command_line_sequence_plays_file_n_on_frame_n); hold the last frame
+        # past the end rather than wrapping, so a longer scene does not jump back. read_projection() reads this.
         iu.frame_start = first
         iu.frame_duration = count
         iu.frame_offset = file_first - 1
         iu.use_cyclic = False
         iu.use_auto_refresh = True
+
+
+@dataclass(frozen=True)
+class ProjectionLayout:
+    """What a configured projection group shows: the atlas layout and which file each scene frame plays. The one
+    reader of what :func:`configure_projection` wrote (the EEVEE fit uses it, not node names)."""
+
+    face_size: int
+    border: int
+    path: str                 # absolute path of the image (its first file for a sequence)
+    sequence: bool
+    frame_start: int = 1
+    frame_duration: int = 1
+    frame_offset: int = 0
+    cyclic: bool = False
+
+    def shown_files(self, scene_first: int, scene_last: int, current: int) -> list[tuple[int, str]]:
+        """``(scene frame, file)`` for every frame whose file differs from a neighbour's, as the light tree plays
+        them: a sequence over its own range (held before and after it), a cyclic one over the scene's range, a
+        single image once (at ``current``)."""
+        if not self.sequence:
+            return [(current, self.path)]
+        start, length, offset = self.frame_start, max(1, self.frame_duration), self.frame_offset
+        if self.cyclic:
+            frames = range(scene_first, scene_last + 1)
+            numbers = [((f - start) % length) + 1 + offset for f in frames]
+        else:
+            frames = range(start, start + length)
+            numbers = [f - start + 1 + offset for f in frames]
+        return [(f, naming.sequence_file(self.path, n)) for f, n in zip(frames, numbers)]
+
+
+def read_projection(tree: bpy.types.NodeTree | None) -> ProjectionLayout | None:
+    """The layout :func:`configure_projection` gave ``tree``, or None if it has no map or no layout."""
+    if tree is None or N_MAP not in tree.nodes or "ldrm_face_size" not in tree:
+        return None
+    tex = tree.nodes[N_MAP]
+    img = tex.image
+    if img is None:
+        return None
+    path = os.path.normpath(bpy.path.abspath(img.filepath, library=img.library))
+    iu = tex.image_user
+    if img.source != "SEQUENCE":
+        return ProjectionLayout(int(tree["ldrm_face_size"]), int(tree["ldrm_border"]), path, False)
+    if naming.split_numbered(os.path.basename(path)) is None:
+        raise ParameterError(f"{os.path.basename(path)} has no frame number; re-bake or re-attach the map")
+    return ProjectionLayout(int(tree["ldrm_face_size"]), int(tree["ldrm_border"]), path, True, iu.frame_start,
+                            iu.frame_duration, iu.frame_offset, iu.use_cyclic)
 
 
 classes = ()

@@ -29,11 +29,11 @@ import numpy as np
 from bpy.props import BoolProperty
 
 from .. import compat
-from ..ldrm_addon import naming
 from ..ldrm_addon.cluster import ClusterFit, SpotCluster, energy_and_colour
 from ..ldrm_addon.cubemap import CubeLayout
 from ..ldrm_addon.errors import BakeIOError, LdrmError, ParameterError
 from ..ldrm_addon.imageio import read_image
+from ..node_groups import projection
 from .common import PointLightPoll, active_point_light, is_point_light, ldrm_light_objects
 
 FACTORS = ("diffuse_factor", "specular_factor", "transmission_factor", "volume_factor")
@@ -47,42 +47,16 @@ ACTION_PREFIX = "LDRM EEVEE"
 
 # ----- which map file each frame shows (the Cycles light tree's image user) ---------------------------------
 
-def _projection_parts(light):
+def frame_files(light, scene) -> tuple[CubeLayout, list[tuple[int, str]]]:
+    """The atlas layout and ``(scene frame, file)`` for every frame to key, as the light tree plays them
+    (node_groups/projection.py reads the group; this module never looks at its nodes)."""
     s = light.ldrm
-    tree = s.projection
-    if tree is None or s.image is None or "LDRM Map" not in tree.nodes:
+    proj = projection.read_projection(s.projection) if s.image is not None else None
+    if proj is None:
         raise ParameterError(f"'{light.name}' has no LDRM map yet; press Bake LDRM (or Attach Cube Map) first, "
                              f"then set up EEVEE")
-    if "ldrm_face_size" not in tree:
-        raise ParameterError(f"the projection group of '{light.name}' has no layout; re-bake the map")
-    return tree, tree.nodes["LDRM Map"], s.image
-
-
-sequence_file = naming.sequence_file
-
-
-def frame_files(light, scene) -> tuple[CubeLayout, list[tuple[int, str]]]:
-    """The atlas layout and ``(scene frame, file)`` for every frame to key, as the light tree plays them.
-
-    A sequence is keyed over its own frame range (and held before and after it, as the light tree holds its last
-    frame); a cyclic one over the scene's range; a single image gives one entry.
-    """
-    tree, tex, img = _projection_parts(light)
-    layout = CubeLayout(int(tree["ldrm_face_size"]), int(tree["ldrm_border"]))
-    path = os.path.normpath(bpy.path.abspath(img.filepath, library=img.library))
-    if img.source != "SEQUENCE":
-        return layout, [(scene.frame_current, path)]
-    iu = tex.image_user
-    start, length, offset = iu.frame_start, max(1, iu.frame_duration), iu.frame_offset
-    if naming.split_numbered(os.path.basename(path)) is None:
-        raise ParameterError(f"{os.path.basename(path)} has no frame number; re-bake or re-attach the map")
-    if iu.use_cyclic:
-        frames = range(scene.frame_start, scene.frame_end + 1)
-        numbers = [((f - start) % length) + 1 + offset for f in frames]
-    else:
-        frames = range(start, start + length)
-        numbers = [f - start + 1 + offset for f in frames]
-    return layout, [(f, sequence_file(path, n)) for f, n in zip(frames, numbers)]
+    files = proj.shown_files(scene.frame_start, scene.frame_end, scene.frame_current)
+    return CubeLayout(proj.face_size, proj.border), files
 
 
 # ----- the fit -----------------------------------------------------------------------------------------------
