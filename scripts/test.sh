@@ -33,7 +33,7 @@ for line in $lines; do
   fi
   t1=$SECONDS
   echo "===== Blender $line ($("$py" -c 'import bpy, numpy, sys; print("bpy", bpy.app.version_string, "| Python", sys.version.split()[0], "| numpy", numpy.__version__)' 2>/dev/null)) =====" >&2
-  "$py" -m pytest tests "$@" 2>&1 | tee "$log/$line.txt"
+  "$py" -m pytest tests ldrm_addon "$@" 2>&1 | tee "$log/$line.txt"
   rc=${PIPESTATUS[0]}
   [ "$rc" -ne 0 ] && status=1
   result="$(grep -E '^=* ?[0-9]+ (passed|failed|error)|^[0-9]+ (passed|failed)|no tests ran' "$log/$line.txt" | tail -1 | sed 's/=//g; s/^ *//; s/ *$//')"
