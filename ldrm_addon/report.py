@@ -16,16 +16,15 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import math
 import os
 import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
 
 from .autosize import measure_error
 from .bake import ldrm_frame_bake
+from .errors import LdrmError
 from .ldrm import estimate_bytes, memory_limit
 from .params import LdrmParams
 
@@ -84,70 +83,50 @@ def write_table(rows: list[dict], out: Path, name: str, columns: list[tuple[str,
     return md
 
 
-# ----- plot: numpy raster and OpenImageIO text, nothing beyond what Blender ships ----------------------------
-
-_COLOURS = [(0.12, 0.47, 0.71), (1.0, 0.5, 0.05), (0.17, 0.63, 0.17), (0.84, 0.15, 0.16), (0.58, 0.4, 0.74)]
-
+# ----- plots: matplotlib, installed with the test and command-line set-up (never inside Blender) -------------
 
 def loglog_plot(path: Path, series: dict[str, list[tuple[float, float, str]]], xlabel: str, ylabel: str,
-                title: str, hline: float | None = None, vline: float | None = None) -> Path:
-    """Lines of (x, y, point label) per series on log-log axes, written as a PNG."""
-    import OpenImageIO as oiio
+                title: str, hline: float | None = None, vline: float | None = None,
+                hline_label: str = "tolerance", vline_label: str = "") -> Path:
+    """Lines of (x, y, point label) per series on log-log axes with a legend, written as a PNG (matplotlib).
+    ``hline``/``vline``: a dashed reference line, e.g. the error tolerance."""
+    try:
+        import matplotlib
+    except ImportError as exc:
+        raise LdrmError("the report's plots need matplotlib (outside Blender): run scripts/bootstrap.sh, or "
+                        "pip install matplotlib") from exc
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
 
-    W, H, x0, y0, w, h = 900, 560, 90, 50, 600, 430
-    img = np.ones((H, W, 3), dtype=np.float32)
-    xs = [p[0] for s in series.values() for p in s if p[0] > 0]
-    ys = [p[1] for s in series.values() for p in s if p[1] > 0]
-    if vline:
-        xs.append(vline)
-    if hline:
-        ys.append(hline)
-    lx = (math.floor(math.log10(min(xs))), math.ceil(math.log10(max(xs))))
-    ly = (math.floor(math.log10(min(ys))), math.ceil(math.log10(max(ys))))
-    texts = [(x0, 20, title, 16), (x0 + w // 2 - 60, y0 + h + 45, xlabel, 14), (8, y0 - 12, ylabel, 14)]
-
-    def to_px(x, y):
-        px = x0 + (math.log10(x) - lx[0]) / max(lx[1] - lx[0], 1) * w
-        py = y0 + h - (math.log10(y) - ly[0]) / max(ly[1] - ly[0], 1) * h
-        return int(round(px)), int(round(py))
-
-    for e in range(lx[0], lx[1] + 1):
-        px, _ = to_px(10.0 ** e, 10.0 ** ly[0])
-        img[y0:y0 + h, px] = 0.85
-        texts.append((px - 14, y0 + h + 20, f"1e{e}", 12))
-    for e in range(ly[0], ly[1] + 1):
-        _, py = to_px(10.0 ** lx[0], 10.0 ** e)
-        img[py, x0:x0 + w] = 0.85
-        texts.append((x0 - 44, py + 5, f"1e{e}", 12))
-    img[y0:y0 + h + 1, x0] = img[y0 + h, x0:x0 + w + 1] = 0.0
-    if hline:
-        _, py = to_px(10.0 ** lx[0], hline)
-        img[py, x0:x0 + w:3] = (0.8, 0.1, 0.1)
-    if vline:
-        px, _ = to_px(vline, 10.0 ** ly[0])
-        img[y0:y0 + h:3, px] = (0.8, 0.1, 0.1)
-    for k, (name, pts) in enumerate(series.items()):
-        col = _COLOURS[k % len(_COLOURS)]
-        pix = [to_px(x, y) for x, y, _ in pts if x > 0 and y > 0]
-        for (ax, ay), (bx, by) in zip(pix, pix[1:]):
-            for t in np.linspace(0.0, 1.0, 2 * max(abs(bx - ax), abs(by - ay)) + 1):
-                cx, cy = int(ax + t * (bx - ax)), int(ay + t * (by - ay))
-                img[cy - 1:cy + 1, cx - 1:cx + 1] = col
-        for (px, py), (_, _, label) in zip(pix, pts):
-            img[py - 3:py + 4, px - 3:px + 4] = col
-            if label:
-                texts.append((px + 5, py - 5, label, 11))
-        ly_ = y0 + 12 + 20 * k
-        img[ly_ - 2:ly_ + 2, x0 + w + 20:x0 + w + 45] = col
-        texts.append((x0 + w + 52, ly_ + 5, name, 13))
-    buf = oiio.ImageBuf(oiio.ImageSpec(W, H, 3, "float"))
-    buf.set_pixels(oiio.ROI(), img)
-    for x, y, text, size in texts:
-        oiio.ImageBufAlgo.render_text(buf, int(x), int(y), text, size, "", (0.0, 0.0, 0.0))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    from .imageio import write_image
-
-    write_image(path, buf.get_pixels(oiio.FLOAT) ** (1 / 2.2), bits="uint8")
+    fig, ax = plt.subplots(figsize=(7.5, 4.8), dpi=120)
+    try:
+        for name, pts in series.items():
+            pts = [p for p in pts if p[0] > 0 and p[1] > 0]
+            if not pts:
+                continue
+            line, = ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", markersize=4, label=name)
+            for x, y, label in pts:
+                if label:
+                    ax.annotate(label, (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7,
+                                color=line.get_color())
+        if hline:
+            ax.axhline(hline, color="0.3", linestyle="--", linewidth=1, label=f"{hline_label} {hline:g}")
+        if vline:
+            ax.axvline(vline, color="0.3", linestyle=":", linewidth=1, label=vline_label or f"{vline:g}")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        ax.set_title(title, fontsize=10)
+        ax.grid(True, which="major", color="0.85")
+        ax.grid(True, which="minor", color="0.94", linewidth=0.5)
+        ax.legend(fontsize=8, frameon=False)
+        fig.tight_layout()
+        path.parent.mkdir(parents=True, exist_ok=True)
+        # Fixed metadata: the same numbers give the same bytes.
+        fig.savefig(path, metadata={"Software": None})
+    finally:
+        plt.close(fig)
     return path
 
 
