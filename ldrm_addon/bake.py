@@ -377,6 +377,8 @@ def ldrm_manifest(params: LdrmParams, layout_dict: dict) -> dict:
             "layout": layout_dict, "fps": params.fps, "seed": params.seed, "parameters": params.to_dict(),
             "pixels": {"type": "half", "channels": ["R", "G", "B"], "colorspace": "Linear Rec.709",
                        "compression": "zip", "interpolation": "linear" if params.border < 2 else "cubic",
+                       # part of the job key: frames baked with another mapping of cool colours are not reused
+                       "colour_gamut": "hue (CIELAB lightness and hue kept, blackbody.blackbody_rec709)",
                        "normalisation": "solid-angle-weighted mean luminance = level" if params.energy_preserving
                        else "none"}}
 

@@ -6,6 +6,31 @@ first principles: Planck's law, integrated against the CIE 1931 2-degree colour-
 converted to linear Rec. 709 primaries and normalised to unit luminance (brightness is the light's
 intensity, not the colour's).
 
+Cool colours and the gamut. Below about 1900 K the Planckian locus leaves the Rec. 709 triangle: the exact colour
+has a negative blue (and below about 890 K a negative green too), which a light cannot emit. The default mapping,
+``gamut="hue"``, keeps the colour's CIELAB lightness and hue angle (white: D65) and lowers its chroma just until
+every channel is >= 0; blue stays 0 where the exact colour's is negative, so a fire's red never turns pink. Where
+that is further from the exact colour in CIEDE2000 than a per-channel clip, max(rgb, 0) (what Blender's own
+Blackbody node does), the colour moves along the gamut's red-green edge toward the CIEDE2000-nearest point of
+that edge just far enough to match the clip: this happens only between 446 and 720 K (hue shift <= 3.1 degrees)
+and keeps the colour continuous in temperature. Below 440 K the locus's hue (38.8 degrees at the 830 nm limit)
+lies beyond the red primary's (40.0): the result is then the red primary. CIEDE2000 to the exact colour, all at
+luminance 1 (the values are colour-science 0.4.7's, tabulated in ``tests/engine/test_blackbody.py``):
+
+    ================  ======  ======  ======  ======  ======
+    T (K)               800    1000    1200    1500    1900
+    ================  ======  ======  ======  ======  ======
+    add white          16.58   10.77    8.42    4.61   0.004
+    per-channel clip    9.97   12.32   10.05    5.80   0.005
+    ``"hue"``           8.81    8.07    6.45    3.74   0.004
+    ================  ======  ======  ======  ======  ======
+
+"add white" is ``gamut="clip"``, the table's mapping before ``"hue"``: it moves the colour straight toward D65 in
+xy, which keeps the dominant wavelength but loses much more purity, and adds blue below 890 K (the green channel
+binds first there). The per-channel clip keeps red and green and so turns the hue toward yellow. Minimising
+CIEDE2000 along the edge everywhere would gain a further 0.1-0.7 at the price of a hue shift of up to 3 degrees;
+keeping the hue where the guarantee allows was preferred.
+
 References
 ----------
 - CIE 15:2004, *Colorimetry*, 3rd ed.: Planck's law and the CIE 1931 standard observer. The table used here,
@@ -14,11 +39,14 @@ References
 - CODATA 2018 / SI 2019: exact values of h, c and k_B.
 - ITU-R BT.709-6 primaries and IEC 61966-2-1:1999 (sRGB) D65 white point x = 0.3127, y = 0.3290.
 - colour-science, ``colour/colorimetry/blackbody.py``: style, and the expm1 form of Planck's law.
+- CIE 15:2004, Sec. 8.2.1: CIE 1976 L*a*b* (the hue-preserving gamut mapping); G. Sharma, W. Wu, E. Dalal,
+  "The CIEDE2000 color-difference formula", Color Res. Appl. 30, 21 (2005): the measure it is judged by.
 """
 
 from __future__ import annotations
 
 import functools
+import math
 import pathlib
 
 import numpy as np
@@ -29,7 +57,7 @@ from .errors import BakeIOError, ParameterError
 
 __all__ = ["H_PLANCK", "C_LIGHT", "K_BOLTZMANN", "C1", "C2", "LUMINANCE_REC709", "D65_XY", "REC709_TO_XYZ",
            "XYZ_TO_REC709", "load_cmf", "planck", "blackbody_xyz", "blackbody_xy", "blackbody_rec709",
-           "rgb_to_xy", "BlackbodyTable"]
+           "rgb_to_xy", "delta_e_2000", "BlackbodyTable"]
 
 H_PLANCK = 6.62607015e-34  # J s, exact since the 2019 SI redefinition
 C_LIGHT = 299792458.0  # m s^-1, exact
@@ -48,7 +76,8 @@ REC709_PRIMARIES_XY = np.array([[0.640, 0.330], [0.300, 0.600], [0.150, 0.060]])
 
 _CMF_FILE = pathlib.Path(__file__).with_name("data") / "cie1931_2deg_cmf.csv"
 _CMF_HEADER = "wavelength_nm,xbar,ybar,zbar"
-_GAMUTS = ("clip", "none")
+_GAMUTS = ("hue", "clip", "none")
+_BISECTIONS = 64  # halvings of the chroma scale: past 2**-53 the bracket no longer changes
 # blackbody_xyz clamps T into [_T_FLOOR, _T_CEIL]: beyond both ends the float64 result already equals the
 # limit (all weight at 830 nm below ~0.028 K; Rayleigh-Jeans to the last bit above ~1e20 K), and the clamp
 # keeps C2 / T from overflowing for tiny T.
@@ -75,6 +104,7 @@ def _read_only(a: NDArray) -> NDArray:
 #: moves colours toward exactly that point). It differs from the 7-digit IEC matrix by < 6e-4 per entry.
 REC709_TO_XYZ = _read_only(_rgb_to_xyz_matrix(REC709_PRIMARIES_XY, D65_XY))
 XYZ_TO_REC709 = _read_only(np.linalg.inv(REC709_TO_XYZ))
+_WHITE_XYZ = _read_only(REC709_TO_XYZ.sum(axis=1))  # rgb (1, 1, 1): D65 at Y = 1, the CIELAB white
 _read_only(LUMINANCE_REC709), _read_only(D65_XY), _read_only(REC709_PRIMARIES_XY)
 
 
@@ -224,36 +254,183 @@ def blackbody_xy(temperature: ArrayLike) -> NDArray[np.float64]:
     return _xyz_to_xy(blackbody_xyz(temperature))
 
 
-def blackbody_rec709(temperature: ArrayLike, gamut: str = "clip") -> NDArray[np.float64]:
+_LAB_EPS = 6.0 / 29.0  # CIE 1976 L*a*b*: f(t) = t^(1/3) above _LAB_EPS^3, linear below
+
+
+def _lab_f(t: NDArray) -> NDArray:
+    return np.where(t > _LAB_EPS ** 3, np.cbrt(t), t / (3.0 * _LAB_EPS ** 2) + 4.0 / 29.0)
+
+
+def _lab_f_inv(f: NDArray) -> NDArray:
+    return np.where(f > _LAB_EPS, f ** 3, 3.0 * _LAB_EPS ** 2 * (f - 4.0 / 29.0))
+
+
+def _mat3(m: NDArray, v: NDArray) -> NDArray:
+    """``v @ m.T`` for colours v (..., 3), written out element by element: a matrix product may take a different
+    BLAS kernel (and round differently) for another array length or alignment, and the gamut mapping's searches
+    would turn that round-off into different bytes for the same temperatures."""
+    return np.stack([v[..., 0] * m[i, 0] + v[..., 1] * m[i, 1] + v[..., 2] * m[i, 2] for i in range(m.shape[0])],
+                    axis=-1)
+
+
+def _luminance(rgb: NDArray) -> NDArray:
+    return _mat3(LUMINANCE_REC709[None, :], rgb)
+
+
+def _lab(xyz: NDArray) -> NDArray:
+    """CIE 1976 L*a*b* of XYZ (..., 3) relative to the white rgb (1, 1, 1) = D65, Y = 1."""
+    f = _lab_f(xyz / _WHITE_XYZ)
+    return np.stack([116.0 * f[..., 1] - 16.0, 500.0 * (f[..., 0] - f[..., 1]), 200.0 * (f[..., 1] - f[..., 2])],
+                    axis=-1)
+
+
+def delta_e_2000(lab1: ArrayLike, lab2: ArrayLike) -> NDArray[np.float64]:
+    """CIEDE2000 colour difference of CIELAB colours (..., 3), k_L = k_C = k_H = 1 (Sharma, Wu, Dalal 2005,
+    eqs. 1-22; hue angles in degrees, the mean hue of their eq. 14 with its four cases).
+
+    >>> round(float(delta_e_2000([50.0, 2.6772, -79.7751], [50.0, 0.0, -82.7485])), 4)  # their pair 1
+    2.0425
+    """
+    l1, a1, b1 = np.moveaxis(np.asarray(lab1, dtype=np.float64), -1, 0)
+    l2, a2, b2 = np.moveaxis(np.asarray(lab2, dtype=np.float64), -1, 0)
+    c_bar7 = ((np.hypot(a1, b1) + np.hypot(a2, b2)) / 2.0) ** 7
+    g = 0.5 * (1.0 - np.sqrt(c_bar7 / (c_bar7 + 25.0 ** 7)))
+    a1p, a2p = a1 * (1.0 + g), a2 * (1.0 + g)
+    c1p, c2p = np.hypot(a1p, b1), np.hypot(a2p, b2)
+    h1p = np.degrees(np.arctan2(b1, a1p)) % 360.0
+    h2p = np.degrees(np.arctan2(b2, a2p)) % 360.0
+    chroma = c1p * c2p != 0.0
+    dh = h2p - h1p
+    dh = np.where(dh > 180.0, dh - 360.0, np.where(dh < -180.0, dh + 360.0, dh))
+    dh = np.where(chroma, dh, 0.0)
+    d_hue = 2.0 * np.sqrt(c1p * c2p) * np.sin(np.radians(dh / 2.0))
+    l_bar, c_bar = (l1 + l2) / 2.0, (c1p + c2p) / 2.0
+    h_sum = h1p + h2p
+    h_bar = np.where(np.abs(h1p - h2p) <= 180.0, h_sum / 2.0,
+                     np.where(h_sum < 360.0, (h_sum + 360.0) / 2.0, (h_sum - 360.0) / 2.0))
+    h_bar = np.where(chroma, h_bar, h_sum)
+    t = (1.0 - 0.17 * np.cos(np.radians(h_bar - 30.0)) + 0.24 * np.cos(np.radians(2.0 * h_bar))
+         + 0.32 * np.cos(np.radians(3.0 * h_bar + 6.0)) - 0.20 * np.cos(np.radians(4.0 * h_bar - 63.0)))
+    c_bar7 = c_bar ** 7
+    r_t = (-2.0 * np.sqrt(c_bar7 / (c_bar7 + 25.0 ** 7))
+           * np.sin(np.radians(60.0 * np.exp(-(((h_bar - 275.0) / 25.0) ** 2)))))
+    s_l = 1.0 + 0.015 * (l_bar - 50.0) ** 2 / np.sqrt(20.0 + (l_bar - 50.0) ** 2)
+    s_c = 1.0 + 0.045 * c_bar
+    s_h = 1.0 + 0.015 * c_bar * t
+    dl, dc, dhh = (l2 - l1) / s_l, (c2p - c1p) / s_c, d_hue / s_h
+    return np.sqrt(dl ** 2 + dc ** 2 + dhh ** 2 + r_t * dc * dhh)
+
+
+def _edge_rgb(green: NDArray) -> NDArray:
+    """Colours of luminance 1 on the red-green edge of the gamut (blue 0), by their green channel."""
+    return np.stack([(1.0 - LUMINANCE_REC709[1] * green) / LUMINANCE_REC709[0], green, np.zeros_like(green)],
+                    axis=-1)
+
+
+def _hue_map(xyz: NDArray, rgb: NDArray) -> NDArray:
+    """The ``"hue"`` gamut mapping of out-of-gamut colours ``rgb`` (n, 3) with XYZ ``xyz``, all of luminance 1.
+
+    1. Constant CIELAB L* and hue angle: scale (a*, b*) by the largest s in [0, 1] that leaves every channel >= 0
+       (bisection; s = 0 is the neutral of the same lightness, always inside). Blue is then set to 0 where it is
+       negative in ``rgb``: a fire's red must not turn pink (this removes round-off, except below 440 K, where
+       the constant-hue path enters through the red-blue edge; the result is then the red primary).
+    2. The guarantee against a per-channel clip, max(rgb, 0) at luminance 1: where step 1 is further from the
+       exact colour in CIEDE2000 (only between 446 and 720 K, by up to 0.75), move along the red-green
+       edge toward the CIEDE2000-nearest point of that edge just far enough to be as close as the clip. That
+       keeps the result continuous in temperature and the hue exact wherever the guarantee allows.
+    """
+    f = _lab_f(xyz / _WHITE_XYZ)
+    fy = f[:, 1:2]
+    d = f - fy  # (a*/500, 0, -b*/200): scaling it by s scales the chroma at constant L* and hue
+    lo = np.zeros((xyz.shape[0], 1))
+    hi = np.ones_like(lo)
+    for _ in range(_BISECTIONS):
+        mid = 0.5 * (lo + hi)
+        inside = _mat3(XYZ_TO_REC709, _lab_f_inv(fy + mid * d) * _WHITE_XYZ).min(axis=1, keepdims=True) >= 0.0
+        lo = np.where(inside, mid, lo)
+        hi = np.where(inside, hi, mid)
+    mapped = np.maximum(_mat3(XYZ_TO_REC709, _lab_f_inv(fy + lo * d) * _WHITE_XYZ), 0.0)
+    mapped[:, 2] = np.where(rgb[:, 2] < 0.0, 0.0, mapped[:, 2])
+    mapped /= _luminance(mapped)
+
+    # Step 2, only for colours that lost their blue (the others are already exact to the edge they reached).
+    edge = rgb[:, 2] < 0.0
+    if not edge.any():
+        return mapped
+    target = _lab(xyz[edge])
+    g_hue = mapped[edge, 1]
+    clip = np.maximum(rgb[edge], 0.0)
+    clip /= _luminance(clip)
+    de_clip = delta_e_2000(target, _lab(_mat3(REC709_TO_XYZ, clip)))
+
+    def de(green):
+        return delta_e_2000(target, _lab(_mat3(REC709_TO_XYZ, _edge_rgb(green))))
+
+    # The CIEDE2000-nearest point of the edge lies toward red from the constant-hue one (more chroma): golden-
+    # section search on [0, g_hue], where the difference is unimodal.
+    a, b = np.zeros_like(g_hue), g_hue.copy()
+    inv_phi = (math.sqrt(5.0) - 1.0) / 2.0
+    for _ in range(_BISECTIONS):
+        c1, c2 = b - inv_phi * (b - a), a + inv_phi * (b - a)
+        left = de(c1) <= de(c2)
+        a, b = np.where(left, a, c1), np.where(left, c2, b)
+    g_min = 0.5 * (a + b)
+    worse = de(g_hue) > de_clip
+    # Between g_min (closer than the clip) and g_hue (further), the green whose difference equals the clip's,
+    # approached from the g_min side so the result is never further than the clip.
+    lo_g, hi_g = g_min, g_hue.copy()
+    for _ in range(_BISECTIONS):
+        mid = 0.5 * (lo_g + hi_g)
+        ok = de(mid) <= de_clip
+        lo_g, hi_g = np.where(ok, mid, lo_g), np.where(ok, hi_g, mid)
+    out = mapped[edge]
+    out[worse] = _edge_rgb(lo_g[worse])
+    mapped[edge] = out
+    return mapped
+
+
+def blackbody_rec709(temperature: ArrayLike, gamut: str = "hue") -> NDArray[np.float64]:
     """Linear Rec. 709 / sRGB-primaries colour of a blackbody, normalised to luminance 1.
 
-    Below about 1900 K the Planckian locus lies outside the Rec. 709 gamut (blue goes negative).
+    Below about 1900 K the Planckian locus lies outside the Rec. 709 gamut (blue goes negative, and below about
+    890 K green too); see the module docstring for the choice of the default mapping.
 
     Parameters
     ----------
     temperature : ArrayLike
         Temperature in kelvin, finite and > 0, any shape.
-    gamut : {"clip", "none"}
-        ``"none"`` returns the exact, possibly negative, values. ``"clip"`` adds just enough white
-        (1, 1, 1) = D65 that the smallest channel becomes 0, then renormalises: the colour moves along the
-        straight line through the white point, so its dominant wavelength (hue) is preserved and only the
-        purity drops. In-gamut colours are unchanged.
+    gamut : {"hue", "clip", "none"}
+        ``"none"`` returns the exact, possibly negative, values. ``"hue"`` (the default) keeps the CIELAB
+        lightness and hue angle and lowers the chroma until every channel is >= 0; blue stays 0 where the exact
+        colour's is negative (no blue is added to a colour that has none). ``"clip"`` adds just enough white
+        (1, 1, 1) = D65 that the smallest channel becomes 0: the colour moves along the straight line through
+        the white point in xy, so its dominant wavelength is kept, but it loses much more purity (and gains
+        blue below 890 K). In-gamut colours are unchanged by both.
 
     Returns
     -------
     NDArray[float64], shape temperature.shape + (3,)
-        ``rgb @ LUMINANCE_REC709 == 1`` to round-off.
+        ``rgb @ LUMINANCE_REC709 == 1`` to round-off; ``>= 0`` unless ``gamut="none"``.
 
     Examples
     --------
     >>> blackbody_rec709(1000.0).round(4)
+    array([3.3477, 0.4031, 0.    ])
+    >>> blackbody_rec709(1000.0, gamut="clip").round(4)
     array([4.3036, 0.1189, 0.    ])
     """
     _check_gamut(gamut)
-    rgb = blackbody_xyz(temperature) @ XYZ_TO_REC709.T
+    xyz = blackbody_xyz(temperature)
+    rgb = _mat3(XYZ_TO_REC709, xyz)
     if gamut == "clip":
         rgb -= np.minimum(rgb.min(axis=-1, keepdims=True), 0.0)
-    rgb /= rgb @ LUMINANCE_REC709[:, None]
+    elif gamut == "hue":
+        out = (rgb < 0.0).any(axis=-1)
+        if out.any():
+            # Mapped at the luminance the table has (the luma weights, not XYZ's Y row, differ by < 5e-5).
+            exact = rgb[out] / _luminance(rgb[out])
+            rgb[out] = _hue_map(_mat3(REC709_TO_XYZ, exact), exact)
+    rgb /= _luminance(rgb)
     return rgb
 
 
@@ -295,7 +472,7 @@ class BlackbodyTable:
         Temperatures in K for heat 0 and heat 1; 1 <= t_min <= t_max <= 1e5 (equal gives a constant colour).
     size : int
         Number of samples, 2 to 65536.
-    gamut : {"clip", "none"}
+    gamut : {"hue", "clip", "none"}
         See :func:`blackbody_rec709`.
 
     Examples
@@ -305,7 +482,7 @@ class BlackbodyTable:
     """
 
     def __init__(self, t_min: float = 1000.0, t_max: float = 2000.0, size: int = 1024,
-                 gamut: str = "clip") -> None:
+                 gamut: str = "hue") -> None:
         self.t_min = validate.finite("t_min", t_min, 1.0, 1e5)
         self.t_max = validate.finite("t_max", t_max, 1.0, 1e5)
         if self.t_min > self.t_max:

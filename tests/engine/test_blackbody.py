@@ -29,6 +29,84 @@ TOL_LIMIT = 5e-3
 # of the neutral grey of the same luminance, (1, 1, 1).
 TOL_NEAR_WHITE = 0.05
 
+# colour-science 0.4.7 (numpy 2.4.6), the Planckian locus on the same 1 nm, 360-830 nm grid as the engine:
+#   shape = colour.SpectralShape(360, 830, 1)
+#   cmfs = colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"].copy().align(shape)
+#   colour.XYZ_to_xy(colour.sd_to_XYZ(colour.sd_blackbody(T, shape), cmfs, method="Integration"))
+# for T = 800, 900, ..., 12000 K, to 10 decimals. colour-science uses c2 = 1.4388e-2 m K, the engine the CODATA
+# 1.4387769e-2; the 1.6e-5 relative difference moves the locus by up to 3.6e-6 in xy (measured; with colour's c2
+# the two agree to 4.4e-16). Tolerance with CODATA's c2:
+TOL_COLOUR_SCIENCE = 5e-6
+# ... and with colour-science's c2: the rounding of the table to 10 decimals.
+TOL_COLOUR_SCIENCE_SAME_C2 = 1e-10
+COLOUR_SCIENCE_C2 = 1.4388e-2
+COLOUR_T = np.arange(800.0, 12001.0, 100.0)
+COLOUR_XY = np.array([
+    (0.6813361191, 0.3179296245), (0.6669835457, 0.3315152998), (0.6527529679, 0.3444596423),  # 800 K
+    (0.6387587712, 0.3564955590), (0.6250474427, 0.3674521630), (0.6116342885, 0.3772303488),  # 1100 K
+    (0.5985240430, 0.3857863912), (0.5857209924, 0.3931196868), (0.5732327651, 0.3992627585),  # 1400 K
+    (0.5610706772, 0.4042727126), (0.5492484960, 0.4082238621), (0.5377807242, 0.4112014502),  # 1700 K
+    (0.5266809938, 0.4132964589), (0.5159608287, 0.4146014713), (0.5056288415, 0.4152075146),  # 2000 K
+    (0.4956903319, 0.4152017750), (0.4861472074, 0.4146660555), (0.4769981381, 0.4136758396),  # 2300 K
+    (0.4682388625, 0.4122998287), (0.4598625798, 0.4105998379), (0.4518603743, 0.4086309457),  # 2600 K
+    (0.4442216396, 0.4064418192), (0.4369344761, 0.4040751462), (0.4299860505, 0.4015681279),  # 2900 K
+    (0.4233629100, 0.3989529938), (0.4170512496, 0.3962575150), (0.4110371338, 0.3935054976),  # 3200 K
+    (0.4053066777, 0.3907172462), (0.3998461900, 0.3879099908), (0.3946422843, 0.3850982754),  # 3500 K
+    (0.3896819624, 0.3822943072), (0.3849526752, 0.3795082675), (0.3804423640, 0.3767485876),  # 3800 K
+    (0.3761394865, 0.3740221906), (0.3720330306, 0.3713347042), (0.3681125182, 0.3686906455),  # 4100 K
+    (0.3643680020, 0.3660935825), (0.3607900550, 0.3635462737), (0.3573697581, 0.3610507889),  # 4400 K
+    (0.3540986818, 0.3586086139), (0.3509688683, 0.3562207404), (0.3479728106, 0.3538877439),  # 4700 K
+    (0.3451034311, 0.3516098504), (0.3423540606, 0.3493869932), (0.3397184167, 0.3472188631),  # 5000 K
+    (0.3371905825, 0.3451049497), (0.3347649863, 0.3430445778), (0.3324363816, 0.3410369384),  # 5300 K
+    (0.3301998280, 0.3390811151), (0.3280506729, 0.3371761062), (0.3259845343, 0.3353208443),  # 5600 K
+    (0.3239972839, 0.3335142122), (0.3220850321, 0.3317550570), (0.3202441126, 0.3300422014),  # 5900 K
+    (0.3184710691, 0.3283744537), (0.3167626421, 0.3267506164), (0.3151157563, 0.3251694925),  # 6200 K
+    (0.3135275098, 0.3236298917), (0.3119951627, 0.3221306347), (0.3105161275, 0.3206705578),  # 6500 K
+    (0.3090879592, 0.3192485155), (0.3077083472, 0.3178633833), (0.3063751062, 0.3165140595),  # 6800 K
+    (0.3050861691, 0.3151994673), (0.3038395798, 0.3139185551), (0.3026334860, 0.3126702985),  # 7100 K
+    (0.3014661332, 0.3114536998), (0.3003358591, 0.3102677890), (0.2992410876, 0.3091116238),  # 7400 K
+    (0.2981803239, 0.3079842894), (0.2971521497, 0.3068848985), (0.2961552187, 0.3058125912),  # 7700 K
+    (0.2951882523, 0.3047665343), (0.2942500360, 0.3037459209), (0.2933394152, 0.3027499703),  # 8000 K
+    (0.2924552921, 0.3017779268), (0.2915966224, 0.3008290599), (0.2907624125, 0.2999026627),  # 8300 K
+    (0.2899517161, 0.2989980523), (0.2891636320, 0.2981145684), (0.2883973018, 0.2972515729),  # 8600 K
+    (0.2876519068, 0.2964084493), (0.2869266667, 0.2955846019), (0.2862208368, 0.2947794552),  # 8900 K
+    (0.2855337066, 0.2939924533), (0.2848645976, 0.2932230591), (0.2842128620, 0.2924707539),  # 9200 K
+    (0.2835778808, 0.2917350366), (0.2829590621, 0.2910154232), (0.2823558404, 0.2903114459),  # 9500 K
+    (0.2817676743, 0.2896226530), (0.2811940462, 0.2889486082), (0.2806344604, 0.2882888896),  # 9800 K
+    (0.2800884422, 0.2876430899), (0.2795555372, 0.2870108154), (0.2790353097, 0.2863916855),  # 10100 K
+    (0.2785273421, 0.2857853325), (0.2780312341, 0.2851914010), (0.2775466018, 0.2846095473),  # 10400 K
+    (0.2770730766, 0.2840394392), (0.2766103049, 0.2834807555), (0.2761579472, 0.2829331856),  # 10700 K
+    (0.2757156773, 0.2823964289), (0.2752831819, 0.2818701949), (0.2748601601, 0.2813542025),  # 11000 K
+    (0.2744463223, 0.2808481795), (0.2740413902, 0.2803518628), (0.2736450961, 0.2798649976),  # 11300 K
+    (0.2732571824, 0.2793873372), (0.2728774012, 0.2789186430), (0.2725055138, 0.2784586838),  # 11600 K
+    (0.2721412903, 0.2780072357), (0.2717845094, 0.2775640819),  # 11900 K
+])
+
+# CIEDE2000 to the exact colour (luminance 1; CIELAB white D65 at Y = 1) of the colours the gamut mappings give,
+# computed with colour-science 0.4.7: colour.delta_E(colour.XYZ_to_Lab(rgb @ REC709_TO_XYZ.T, D65_XY), ...,
+# method="CIE 2000"), the rgb from this engine ("none", "clip", "hue"), clip = max("none", 0) as is (what
+# Blender's Blackbody node does) and renormalised to luminance 1. Columns: T, add white ("clip"), per-channel
+# clip, per-channel clip at luminance 1, "hue".
+GAMUT_DE00 = np.array([
+    (300, 22.825201, 11.801280, 9.027661, 9.027661),
+    (440, 22.552531, 10.818751, 8.465941, 8.465941),
+    (500, 22.249351, 10.115190, 8.136022, 8.136022),
+    (600, 21.353827, 9.191824, 7.977568, 7.977568),
+    (700, 19.670628, 9.133544, 8.627160, 8.627160),
+    (800, 16.576046, 10.059756, 9.966264, 8.812021),
+    (900, 11.375953, 11.552966, 11.580767, 8.575969),
+    (1000, 10.769001, 12.316700, 12.323522, 8.069452),
+    (1200, 8.422986, 10.036683, 10.045175, 6.444693),
+    (1500, 4.606926, 5.794327, 5.803112, 3.738663),
+    (1700, 2.209849, 2.851182, 2.857177, 1.873244),
+    (1900, 0.004155, 0.005442, 0.005457, 0.003667),
+])
+# The engine's mapping is a bisection to full float64 precision: its CIEDE2000 reproduces the table to round-off.
+TOL_DE00 = 1e-6
+# colour-science 0.4.7's CIEDE2000 of 12 Lab pairs from np.random.default_rng(2005) (see random_lab_pairs).
+COLOUR_DE00_RANDOM = [46.2354768271, 83.6572536241, 17.5899341694, 32.2283518872, 10.1063197323, 4.7517443979,
+                      10.2003291131, 1.814861237, 5.2979164733, 10.4823470885, 9.9799778979, 3.0571518211]
+
 PUBLISHED_XY = {1000.0: (0.6528, 0.3444), 1500.0: (0.5857, 0.3931), 2000.0: (0.5267, 0.4133),
                 3000.0: (0.4369, 0.4041), 6500.0: (0.3135, 0.3237)}
 # Robertson (1968) isotemperature table, CIE 1960 (u, v) at 0 and 10 mired (T = infinity and 1e5 K).
@@ -153,7 +231,7 @@ def test_low_temperature_limit_is_the_830nm_end(no_fp_warnings):
 def test_extreme_temperatures_are_finite_without_warnings(t, no_fp_warnings):
     xyz = bb.blackbody_xyz(t)
     assert np.isfinite(xyz).all()
-    for gamut in ("clip", "none"):
+    for gamut in ("hue", "clip", "none"):
         rgb = bb.blackbody_rec709(t, gamut=gamut)
         assert np.isfinite(rgb).all()
         assert rgb @ bb.LUMINANCE_REC709 == pytest.approx(1.0, abs=TOL_ROUNDOFF)
@@ -180,7 +258,7 @@ def test_locus_rejects_bad_temperatures(bad):
 
 def test_clip_is_nonnegative_unit_luminance_and_preserves_hue():
     temps = np.linspace(1000.0, 6500.0, 56)
-    clipped = bb.blackbody_rec709(temps)  # default is "clip"
+    clipped = bb.blackbody_rec709(temps, "clip")
     raw = bb.blackbody_rec709(temps, gamut="none")
     assert (clipped >= 0).all()
     np.testing.assert_allclose(clipped @ bb.LUMINANCE_REC709, 1.0, rtol=0, atol=TOL_ROUNDOFF)
@@ -199,6 +277,97 @@ def test_clip_is_nonnegative_unit_luminance_and_preserves_hue():
                                    rtol=0, atol=TOL_ROUNDOFF)
 
 
+def lab(rgb):
+    return bb._lab(np.asarray(rgb) @ bb.REC709_TO_XYZ.T)
+
+
+def random_lab_pairs():
+    """The 12 Lab pairs of COLOUR_DE00_RANDOM: random, three of far-apart hues (not exactly opposite: CIEDE2000 is
+    discontinuous at a hue difference of 180 degrees), one against a neutral."""
+    rng = np.random.default_rng(2005)
+    l1 = np.c_[rng.uniform(0, 100, 12), rng.uniform(-120, 120, (12, 2))]
+    l2 = l1 + rng.normal(0, 8, (12, 3))
+    l2[:3, 1:] = -l1[:3, 1:][:, ::-1]
+    l2[3, 1:] = 0
+    return l1, l2
+
+
+def test_delta_e_2000_matches_colour_science_and_sharma():
+    l1, l2 = random_lab_pairs()
+    np.testing.assert_allclose(bb.delta_e_2000(l1, l2), COLOUR_DE00_RANDOM, rtol=0, atol=1e-9)
+    # Sharma, Wu, Dalal (2005), Table 1: pairs 1, 7 (a neutral) and 17, to their 4 decimals.
+    sharma = [((50.0, 2.6772, -79.7751), (50.0, 0.0, -82.7485), 2.0425),
+              ((50.0, 0.0, 0.0), (50.0, -1.0, 2.0), 2.3669),
+              ((50.0, 2.5, 0.0), (73.0, 25.0, -18.0), 27.1492)]
+    for a, b, expected in sharma:
+        assert float(bb.delta_e_2000(a, b)) == pytest.approx(expected, abs=5e-5)
+        assert float(bb.delta_e_2000(b, a)) == pytest.approx(expected, abs=5e-5)  # symmetric
+
+
+def test_gamut_mappings_match_colour_science_delta_e():
+    temps = GAMUT_DE00[:, 0]
+    raw = bb.blackbody_rec709(temps, "none")
+    clip = np.maximum(raw, 0.0)
+    for column, rgb in ((1, bb.blackbody_rec709(temps, "clip")), (2, clip),
+                        (3, clip / (clip @ bb.LUMINANCE_REC709)[:, None]), (4, bb.blackbody_rec709(temps, "hue"))):
+        np.testing.assert_allclose(bb.delta_e_2000(lab(raw), lab(rgb)), GAMUT_DE00[:, column], rtol=0, atol=TOL_DE00)
+
+
+def test_hue_mapping_is_never_worse_than_a_per_channel_clip_and_adds_no_blue():
+    temps = np.unique(np.r_[np.geomspace(1.0, 800.0, 200), np.arange(800.0, 2001.0, 2.0), np.geomspace(2e3, 1e5, 50)])
+    raw = bb.blackbody_rec709(temps, "none")
+    hue = bb.blackbody_rec709(temps, "hue")
+    clip = np.maximum(raw, 0.0)
+    de_hue = bb.delta_e_2000(lab(raw), lab(hue))
+    for c in (clip, clip / (clip @ bb.LUMINANCE_REC709)[:, None]):
+        assert (de_hue <= bb.delta_e_2000(lab(raw), lab(c)) + 1e-9).all()
+    assert (de_hue <= bb.delta_e_2000(lab(raw), lab(bb.blackbody_rec709(temps, "clip"))) + 1e-9).all()
+    assert (hue >= 0).all() and np.isfinite(hue).all()
+    np.testing.assert_allclose(hue @ bb.LUMINANCE_REC709, 1.0, rtol=0, atol=TOL_ROUNDOFF)
+    np.testing.assert_array_equal(hue[raw[:, 2] < 0, 2], 0.0)  # exactly: no blue where the exact colour has none
+    inside = (raw >= 0).all(axis=1)
+    np.testing.assert_array_equal(hue[inside], raw[inside])  # in-gamut colours untouched
+    assert temps[~inside].max() < 1900.4 < temps[inside].min()  # blue of the exact colour is 0 at 1900.39 K
+
+
+def test_hue_mapping_keeps_lightness_and_hue():
+    def lch(rgb):
+        lab_ = lab(rgb)
+        return lab_[..., 0], np.hypot(lab_[..., 1], lab_[..., 2]), np.degrees(np.arctan2(lab_[..., 2], lab_[..., 1]))
+
+    # Exact constant hue from 720 K up (where it is not worse than the clip) and from 1 K to 440 K the red primary.
+    temps = np.r_[np.arange(725.0, 1900.0, 25.0), 1899.0]
+    (l0, c0, h0), (l1, c1, h1) = lch(bb.blackbody_rec709(temps, "none")), lch(bb.blackbody_rec709(temps))
+    np.testing.assert_allclose(h1, h0, rtol=0, atol=1e-9)
+    # L* moves only by the renormalisation to luminance 1 in BT.709's 4-decimal luma weights, whose Y differs from
+    # XYZ's by < 5e-5 (measured: 0.0035 in L*).
+    np.testing.assert_allclose(l1, l0, rtol=0, atol=5e-3)
+    assert (c1 < c0).all()
+    np.testing.assert_allclose(bb.blackbody_rec709([1.0, 100.0, 430.0]), [[1 / 0.2126, 0.0, 0.0]] * 3, atol=1e-12)
+    # Between, the hue moves toward red by at most 3.1 degrees to stay as close as the clip.
+    temps = np.arange(440.0, 725.0, 1.0)
+    (_, _, h0), (_, _, h1) = lch(bb.blackbody_rec709(temps, "none")), lch(bb.blackbody_rec709(temps))
+    assert (h1 <= h0 + 1e-9).all() and (h0 - h1).max() < 3.1
+
+
+def test_hue_mapping_is_continuous_and_deterministic():
+    # Continuous: the largest change between neighbouring samples shrinks with the step (a jump would not).
+    coarse = bb.BlackbodyTable(1.0, 2500.0, size=5000)  # 0.5 K, through every regime of the mapping
+    fine = bb.BlackbodyTable(400.0, 800.0, size=3201)  # 0.125 K, where it changes fastest (the clip guard)
+    assert np.abs(np.diff(coarse.rgb, axis=0)).max() < 5e-3  # measured 4.1e-3 near 607 K
+    assert np.abs(np.diff(fine.rgb, axis=0)).max() < 1.5e-3  # measured 1.0e-3
+    assert bb.BlackbodyTable(400.0, 800.0, size=3201).rgb.tobytes() == fine.rgb.tobytes()
+
+
+def test_locus_matches_colour_science():
+    np.testing.assert_allclose(bb.blackbody_xy(COLOUR_T), COLOUR_XY, rtol=0, atol=TOL_COLOUR_SCIENCE)
+
+
+def test_locus_matches_colour_science_with_its_c2(monkeypatch):
+    monkeypatch.setattr(bb, "C2", COLOUR_SCIENCE_C2)
+    np.testing.assert_allclose(bb.blackbody_xy(COLOUR_T), COLOUR_XY, rtol=0, atol=TOL_COLOUR_SCIENCE_SAME_C2)
+
+
 def test_raw_rec709_round_trips_to_locus():
     temps = np.array(list(PUBLISHED_XY))
     np.testing.assert_allclose(bb.rgb_to_xy(bb.blackbody_rec709(temps, "none")), bb.blackbody_xy(temps),
@@ -207,7 +376,7 @@ def test_raw_rec709_round_trips_to_locus():
 
 def test_colour_order_with_temperature():
     temps = np.linspace(1000.0, 6500.0, 111)
-    clipped = bb.blackbody_rec709(temps)
+    clipped = bb.blackbody_rec709(temps, "clip")
     # The clip zeroes blue below ~1900 K, so red/blue is infinite there: it must fall strictly where blue is
     # positive, and blue/red must never fall. (Raw, unclipped blue/red dips to a minimum near 1270 K: the
     # out-of-gamut locus is not ordered in that ratio, so it is not checked.)
@@ -215,7 +384,7 @@ def test_colour_order_with_temperature():
     assert positive[-1] and not positive[0]
     assert (np.diff(clipped[positive, 0] / clipped[positive, 2]) < 0).all()
     assert (np.diff(clipped[:, 2] / clipped[:, 0]) >= 0).all()
-    for gamut in ("clip", "none"):
+    for gamut in ("hue", "clip", "none"):
         rgb = bb.blackbody_rec709(temps, gamut)
         assert (np.diff(rgb[:, 0] / rgb[:, 1]) < 0).all()  # red/green falls everywhere
     np.testing.assert_allclose(bb.blackbody_rec709(6500.0), 1.0, rtol=0, atol=TOL_NEAR_WHITE)
@@ -255,7 +424,7 @@ def test_table_attributes_and_clip_mode():
     assert table.temperatures.dtype == np.float64 and table.temperatures.shape == (64,)
     assert table.temperatures[0] == 1000.0 and table.temperatures[-1] == 2000.0
     assert table.rgb.dtype == np.float64 and table.rgb.shape == (64, 3)
-    np.testing.assert_array_equal(table.rgb, bb.blackbody_rec709(table.temperatures, "clip"))
+    np.testing.assert_array_equal(table.rgb, bb.blackbody_rec709(table.temperatures, "hue"))  # the default
     assert (table.rgb >= 0).all()
     np.testing.assert_allclose(table.rgb @ bb.LUMINANCE_REC709, 1.0, rtol=0, atol=TOL_ROUNDOFF)
 
