@@ -53,27 +53,42 @@ def build_parser(prog: str = "blender -c ldrm") -> argparse.ArgumentParser:
                                                   "then stop (a run without --chunk finishes the bake)")
     p.add_argument("--scene", metavar="NAME", help="scene to bake (default: the file's active scene)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.add_argument("--farm-progress", action="store_true", help="also one 'Time: ...' line per frame baked, "
+                                                               "which the Flamenco Worker counts as a task step")
     return parser
 
 
 class TextProgress:
-    """Frames done and total, rate and ETA, one line per update, at most every ``interval`` seconds."""
+    """Frames done and total, rate and ETA, one line per update, at most every ``interval`` seconds.
 
-    def __init__(self, label: str, stream=None, interval: float = 0.5):
-        self.label, self.stream, self.interval = label, stream, interval
+    With ``steps`` (``--farm-progress``) also one ``Time: MM:SS.ss (...)`` line per frame computed, whatever the
+    interval: the form of the line Blender prints per rendered frame, which the Flamenco Worker counts as one task
+    step (``regexpFrameRendered = ^Time: ([0-9:.]+)`` in Flamenco's internal/worker/command_blender.go). The time
+    is that frame's share of the time since the previous step line."""
+
+    def __init__(self, label: str, stream=None, interval: float = 0.5, steps: bool = False):
+        self.label, self.stream, self.interval, self.steps = label, stream, interval, steps
         self.t0 = time.perf_counter()
         self._last = -1e9
+        self._stepped, self._t_step = 0, self.t0
 
     def __call__(self, done: int, total: int, frame: int) -> None:
         now = time.perf_counter()
+        out = self.stream or sys.stdout
+        if self.steps and done > self._stepped:
+            each = (now - self._t_step) / (done - self._stepped)
+            minutes, seconds = divmod(each, 60.0)
+            for n in range(self._stepped + 1, done + 1):
+                print(f"Time: {int(minutes):02d}:{seconds:05.2f} ({self.label}: {n}/{total})", file=out)
+            self._stepped, self._t_step = done, now
+            out.flush()
         if done < total and now - self._last < self.interval:
             return
         self._last = now
         el = now - self.t0
         rate = done / el if el > 0 else 0.0
         eta = (total - done) / rate if rate > 0 else float("nan")
-        print(f"{self.label}: {done}/{total} frames, {rate:.1f} frames/s, ETA {eta:.0f} s",
-              file=self.stream or sys.stdout, flush=True)
+        print(f"{self.label}: {done}/{total} frames, {rate:.1f} frames/s, ETA {eta:.0f} s", file=out, flush=True)
 
 
 def _open(path: str):
@@ -146,7 +161,8 @@ def _bake_lights(args, scene, objs, first, last, chunk, jobs, finished) -> None:
             print(f"{label}: {fb.reused} frame(s) reused from the previous bake", flush=True)
         if fb.total and not args.quiet:
             print(f"{label}: baking {fb.total} frame(s) into {folder}", flush=True)
-        manifest = fb.run(None if args.quiet else TextProgress(label), jobs=jobs, commit=chunk is None)
+        progress = None if args.quiet else TextProgress(label, steps=args.farm_progress)
+        manifest = fb.run(progress, jobs=jobs, commit=chunk is None)
         if manifest is None:
             continue
         map_finished(light, scene, light_tree.bake_first_file(folder, LDRM_PATTERN, first), params.size,
@@ -156,7 +172,8 @@ def _bake_lights(args, scene, objs, first, last, chunk, jobs, finished) -> None:
         return  # flames are sequential simulations: one task per light, baked by the finishing run
     for obj in objs:
         if getattr(obj.data, "ldrm_flame", None) is not None and obj.data.ldrm_flame.enabled:
-            bake_flame_for(obj, scene, progress=None if args.quiet else TextProgress(f"{obj.name} flame"))
+            bake_flame_for(obj, scene, progress=None if args.quiet else TextProgress(f"{obj.name} flame",
+                                                                                 steps=args.farm_progress))
             finished.append(f"{obj.name} flame")
 
 

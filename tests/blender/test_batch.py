@@ -3,6 +3,7 @@ compiled by the Flamenco job type, and bad input that gets a one-line reason and
 
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -124,48 +125,262 @@ def test_file_opened_with_auto_run_off_bakes(ldrm, tmp_path, capsys):
     assert not (obj.data.animation_data and obj.data.animation_data.drivers)
 
 
-@pytest.mark.skipif(shutil.which("node") is None, reason="the Flamenco job compiler test needs node")
-def test_flamenco_chunks_run_locally_equal_a_full_bake(ldrm, tmp_path):
-    """Compile a job with the shipped Flamenco job type, run its task commands here (with the bpy module in
-    place of a Blender binary: 'blender -b -y -c ldrm bake FILE ARGS' -> 'python operators/standalone.py bake FILE
-    ARGS'), chunks in reverse order, then the finishing task: the bake equals one full bake."""
-    farm, single = tmp_path / "farm", tmp_path / "single"
-    farm.mkdir()
+# ----- Flamenco ---------------------------------------------------------------------------------------------
+# flamenco/run_compiler.js compiles a job the way Flamenco Manager's job compiler does (strict mode, no setting
+# defaults, author.Command's step count, job.addTask copying the task; see the file's header for the Flamenco
+# sources it follows). Each task's command is then run here the way the Worker runs a `blender-render` command
+# (exe, exeArgs, argsBefore, blendfile, args), with the bpy module in place of a Blender binary:
+# 'blender -b -y -c ldrm bake FILE ARGS' -> 'python operators/standalone.py bake FILE ARGS'.
+COMPILER = os.path.join(ROOT, "flamenco", "run_compiler.js")
+needs_node = pytest.mark.skipif(shutil.which("node") is None, reason="the Flamenco job compiler tests need node")
+# The Worker counts one task step per output line matching this (Flamenco internal/worker/command_blender.go).
+FLAMENCO_FRAME_RENDERED = re.compile(r"^Time: ([0-9:.]+)")
+
+
+def _compile(settings, *flags, script=None):
+    pre = ["--script", str(script)] if script else []
+    return subprocess.run(["node", COMPILER, *pre, *flags, json.dumps(settings)], capture_output=True, text=True)
+
+
+def _compiled(settings, *flags, script=None):
+    r = _compile(settings, *flags, script=script)
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout)
+
+
+def _run_command(cmd, cwd=ROOT):
+    """Run one compiled blender-render command as the Worker would; returns (stdout, step lines)."""
+    p = cmd["parameters"]
+    assert cmd["name"] == "blender-render"
+    assert p["exe"] == "{blender}" and p["exeArgs"] == "{blenderArgs}" and p["argsBefore"] == ["-c", "ldrm", "bake"]
+    assert all(isinstance(a, str) for a in p["args"]), p["args"]
+    res = subprocess.run([sys.executable, STANDALONE, "bake", p["blendfile"], *p["args"]], cwd=cwd,
+                         capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    steps = [line for line in res.stdout.splitlines() if FLAMENCO_FRAME_RENDERED.match(line)]
+    return res.stdout, steps
+
+
+def _run_task(task):
+    outs, steps = [], []
+    for cmd in task["commands"]:
+        out, s = _run_command(cmd)
+        outs.append(out)
+        steps += s
+    return "".join(outs), steps
+
+
+@needs_node
+def test_flamenco_plain_api_submission_runs_locally_and_equals_a_full_bake(ldrm, tmp_path):
+    """The settings example of docs/batch.md as a plain API submission (no hidden settings, no defaults filled
+    in): exe is "{blender}"; chunks run in reverse order, then the finishing task; every chunk prints one step
+    line per frame, as many as its command's step count; the result equals one full bake, and copying the farm's
+    bake folder beside the artist's own file lets a bake there reuse every frame."""
+    farm, single, artist = tmp_path / "farm", tmp_path / "single", tmp_path / "artist"
     blend = _scene_file(farm / "shot.blend", frames=(1, 11))
-    single.mkdir()
-    shutil.copyfile(blend, single / "shot.blend")
-    settings = {"frames": "1-11", "chunk_size": 4, "blendfile": blend}
-    r = subprocess.run(["node", os.path.join(ROOT, "flamenco", "run_compiler.js"), json.dumps(settings)],
-                       capture_output=True, text=True, check=True)
-    tasks = json.loads(r.stdout)
+    for d in (single, artist):
+        d.mkdir()
+        shutil.copyfile(blend, d / "shot.blend")
+    job = _compiled({"frames": "1-11", "chunk_size": 4, "blendfile": blend})
+    tasks = job["tasks"]
     names = [t["name"] for t in tasks]
     assert names == ["ldrm-chunk-1-4", "ldrm-chunk-5-8", "ldrm-chunk-9-11", "ldrm-finish"]
     assert tasks[-1]["dependencies"] == names[:-1]
-
-    def run_task(task):
-        (cmd,) = task["commands"]
-        p = cmd["params"]
-        assert cmd["name"] == "blender-render" and p["argsBefore"] == ["-c", "ldrm", "bake"]
-        res = subprocess.run([sys.executable, STANDALONE, "bake", p["blendfile"], *p["args"],
-                              "--quiet"], cwd=ROOT, capture_output=True, text=True)
-        assert res.returncode == 0, res.stderr
+    assert [c["parameters"]["args"] for c in tasks[0]["commands"]] == [
+        ["--frames", "1-11", "--chunk", "1-4", "--farm-progress"]]
+    assert tasks[-1]["commands"][0]["parameters"]["args"] == ["--frames", "1-11", "--save", "--farm-progress"]
+    assert [t["steps_total"] for t in tasks[:-1]] == [4, 4, 3]
 
     for task in reversed(tasks[:-1]):
-        run_task(task)
+        out, steps = _run_task(task)
+        assert len(steps) == task["commands"][0]["total_step_count"], out
+        assert "Torch LDRM: " in out and "frames/s" in out, "the lines for humans stay"
     assert not (farm / "ldrm" / "Torch").exists(), "chunks alone must not commit the bake"
-    run_task(tasks[-1])
-    res = subprocess.run([sys.executable, STANDALONE, "bake", str(single / "shot.blend"),
-                          "--quiet"], cwd=ROOT, capture_output=True, text=True)
+    out, steps = _run_task(tasks[-1])
+    assert steps == [] and "saved" in out, out  # every frame was baked by the chunks
+    bpy.ops.wm.open_mainfile(filepath=blend)
+    assert bpy.data.objects["Torch"].data.ldrm.baked_last == 11, "the farm's copy of the file has the bake"
+
+    res = subprocess.run([sys.executable, STANDALONE, "bake", str(single / "shot.blend"), "--quiet"], cwd=ROOT,
+                         capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
     assert _hashes(farm / "ldrm" / "Torch") == _hashes(single / "ldrm" / "Torch")
 
+    # docs/batch.md, "Where the results land": copy the farm's ldrm/ folder beside your file and bake there.
+    shutil.copytree(farm / "ldrm", artist / "ldrm")
+    res = subprocess.run([sys.executable, STANDALONE, "bake", str(artist / "shot.blend"), "--save"], cwd=ROOT,
+                         capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert "Torch LDRM: 11 frame(s) reused" in res.stdout and "baking" not in res.stdout, res.stdout
+    assert _hashes(artist / "ldrm" / "Torch") == _hashes(single / "ldrm" / "Torch")
+    bpy.ops.wm.open_mainfile(filepath=str(artist / "shot.blend"))
+    assert bpy.data.objects["Torch"].data.ldrm.baked_last == 11
 
-@pytest.mark.skipif(shutil.which("node") is None, reason="the Flamenco job compiler test needs node")
-def test_flamenco_compiler_rejects_bad_ranges():
-    for frames in ("9-3", "1,3-5", "abc"):
-        r = subprocess.run(["node", os.path.join(ROOT, "flamenco", "run_compiler.js"),
-                            json.dumps({"frames": frames, "blendfile": "x.blend"})], capture_output=True, text=True)
-        assert r.returncode == 2 and r.stderr.startswith("error: "), (frames, r.stderr)
+
+@needs_node
+def test_flamenco_frame_lists_named_lights_and_scene(ldrm, tmp_path):
+    """Flamenco's frame syntax with a gap ("1..3,6-7"), a named light and --scene in a file whose active scene
+    is another one: the chunks bake only the listed frames, the light's own task the frames in the gap and its
+    flame, the finishing task saves; LDRM maps and flame equal one full bake of 1-7 in that scene."""
+    farm, single = tmp_path / "farm", tmp_path / "single"
+    bpy.context.scene.name = "Shot"
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 1, 7
+    obj = bh.add_point_light("Torch")
+    obj.data.ldrm.enabled, obj.data.ldrm.size = True, 8
+    f = obj.data.ldrm_flame
+    f.enabled, f.width, f.height = True, 16, 32
+    bpy.context.window.scene = bpy.data.scenes.new("Other")
+    blend = str(farm / "shot.blend")
+    bh.save_blend(blend)
+    single.mkdir()
+    shutil.copyfile(blend, single / "shot.blend")
+
+    job = _compiled({"frames": "1..3,6-7", "chunk_size": 2, "lights": "Torch", "scene": "Shot",
+                     "blendfile": blend})
+    tasks = {t["name"]: t for t in job["tasks"]}
+    assert list(tasks) == ["ldrm-chunk-1-2", "ldrm-chunk-3,6", "ldrm-chunk-7", "ldrm-light-Torch", "ldrm-finish"]
+    assert [c["parameters"]["args"] for c in tasks["ldrm-chunk-3,6"]["commands"]] == [
+        ["--frames", "1-7", "--scene", "Shot", "--lights", "Torch", "--chunk", c, "--farm-progress"]
+        for c in ("3-3", "6-6")]
+    light, finish = tasks["ldrm-light-Torch"], tasks["ldrm-finish"]
+    assert light["dependencies"] == ["ldrm-chunk-1-2", "ldrm-chunk-3,6", "ldrm-chunk-7"]
+    assert finish["dependencies"] == ["ldrm-light-Torch"]
+    assert finish["commands"][0]["parameters"]["args"] == ["--frames", "1-7", "--scene", "Shot", "--lights",
+                                                           "Torch", "--save", "--farm-progress"]
+
+    for name in ("ldrm-chunk-7", "ldrm-chunk-3,6", "ldrm-chunk-1-2"):
+        out, steps = _run_task(tasks[name])
+        assert len(steps) == sum(c["total_step_count"] for c in tasks[name]["commands"]), out
+    staged = sorted(os.listdir(farm / "ldrm" / ".Torch.partial"))
+    assert [n for n in staged if n.endswith(".exr")] == [f"ldrm_000{i}.exr" for i in (1, 2, 3, 6, 7)]
+    assert not (farm / "ldrm" / "Torch_flame").exists(), "flames are not chunked"
+    out, steps = _run_task(light)
+    assert len(steps) == light["commands"][0]["total_step_count"] == 2 + 7, out  # frames 4, 5; 7 flame frames
+    out, steps = _run_task(finish)
+    assert steps == [] and "saved" in out, out
+
+    res = subprocess.run([sys.executable, STANDALONE, "bake", str(single / "shot.blend"), "--scene", "Shot",
+                          "--quiet", "--save"], cwd=ROOT, capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    for folder in ("Torch", "Torch_flame"):
+        assert _hashes(farm / "ldrm" / folder) == _hashes(single / "ldrm" / folder), folder
+    bpy.ops.wm.open_mainfile(filepath=blend)
+    assert bpy.data.scenes["Shot"].objects["Torch"].data.ldrm.baked_last == 7
+
+
+@needs_node
+def test_flamenco_compiler_frame_syntax_and_bad_input():
+    """Flamenco's frame syntax (its frameChunker: 'A-B', 'A..B', 'A', comma lists; duplicates merged) is
+    accepted; what Flamenco rejects (reversed, empty, negative, '1 10', '1-3-5') and bad settings get one line."""
+    cases = {
+        "1..250": ("1-250", ["1-100", "101-200", "201-250"]),
+        "1-10,20-30": ("1-30", ["1-10,20-30"]),
+        "47": ("47-47", ["47"]),
+        " 3, 5-10 ": ("3-10", ["3,5-10"]),
+        "1-4,3-6": ("1-6", ["1-6"]),
+    }
+    for frames, (span, chunks) in cases.items():
+        job = _compiled({"frames": frames, "chunk_size": 100, "blendfile": "/farm/x.blend"})
+        names = [t["name"] for t in job["tasks"]]
+        assert names == [f"ldrm-chunk-{c}" for c in chunks] + ["ldrm-finish"], (frames, names)
+        for t in job["tasks"]:
+            for c in t["commands"]:
+                assert c["parameters"]["args"][:2] == ["--frames", span], (frames, c)
+    job = _compiled({"frames": "1-10,20-30", "chunk_size": 4, "blendfile": "/farm/x.blend"})
+    runs = [[c["parameters"]["args"][3] for c in t["commands"]] for t in job["tasks"][:-1]]
+    assert runs == [["1-4"], ["5-8"], ["9-10", "20-21"], ["22-25"], ["26-29"], ["30-30"]]
+    # the finishing task bakes the 9 frames of the gap (and would bake a flame over 1-30) itself
+    assert job["tasks"][-1]["commands"][0]["total_step_count"] == 9 + 30
+
+    bad = {"9-3": "empty range", "": "empty range", "abc": "invalid syntax", "1 10": "invalid syntax",
+           "-5": "invalid syntax", "1-3-5": "invalid range"}
+    for frames, expect in bad.items():
+        r = _compile({"frames": frames, "blendfile": "x.blend"})
+        err = r.stderr.strip()
+        assert r.returncode == 2 and len(err.splitlines()) == 1 and err.startswith("error: frames: "), (frames, err)
+        assert expect in err, (frames, err)
+    for settings, expect in [({"frames": "1-10"}, "blendfile is missing"),
+                             ({"frames": "1-10", "blendfile": "x", "chunk_size": 0}, "chunk_size must be"),
+                             ({"frames": "1-10", "blendfile": "x", "jobs": 1.5}, "jobs must be")]:
+        r = _compile(settings)
+        assert r.returncode == 2 and expect in r.stderr, (settings, r.stderr)
+
+
+@needs_node
+def test_flamenco_addon_and_api_submissions_agree():
+    """What Blender's add-on submits (every setting, unset ones at their default) and a plain API submission of
+    the same frames compile to the same commands, and a whole submitted job ({name, type, settings}) works."""
+    settings = {"frames": "1-250", "chunk_size": 50, "blendfile": "/farm/shot.blend"}
+    plain = _compiled(settings)
+    addon = _compiled(settings, "--addon")
+    assert addon["settings"]["lights"] == "" and addon["settings"]["jobs"] == 1 and addon["settings"]["scene"] == ""
+    strip = [[(t["name"], c["parameters"], c["total_step_count"]) for c in t["commands"]] for t in plain["tasks"]]
+    assert strip == [[(t["name"], c["parameters"], c["total_step_count"]) for c in t["commands"]]
+                     for t in addon["tasks"]]
+    assert len(plain["tasks"]) == 6 and all(t["steps_total"] == 50 for t in plain["tasks"][:5])
+    submitted = _compiled({"name": "shot", "type": "ldrm-bake", "priority": 50, "settings": settings})
+    assert submitted["name"] == "shot" and [t["name"] for t in submitted["tasks"]] == [t["name"] for t in
+                                                                                       plain["tasks"]]
+    r = _compile({"name": "shot", "type": "simple-blender-render", "settings": settings})
+    assert r.returncode == 2 and "job type unknown" in r.stderr
+
+
+@needs_node
+def test_flamenco_stand_in_compiler_is_as_strict_as_flamenco(tmp_path):
+    """The stand-in behaves like Flamenco's goja compiler where it matters to a job type: strict mode, no
+    setting defaults (the hidden-setting `exe` of the first ldrm-bake.js compiled to null), author.Command's step
+    count, job.addTask copying the task as it is then, and duplicate or circular dependencies."""
+    script = tmp_path / "probe.js"
+    script.write_text("""
+const JOB_TYPE = { label: "Probe", settings: [
+    { key: "blender_cmd", type: "string", default: "{blender}", visible: "hidden" }] };
+function compileJob(job) {
+    const mode = job.settings.mode;
+    if (mode === "sloppy") { undeclared = 1; }
+    const a = author.Task(" a ", "misc");
+    a.addCommand(author.Command("echo", { exe: job.settings.blender_cmd, n: undefined }, 7));
+    const b = author.Task("b", "misc");
+    b.addDependency(a); b.addDependency(a);
+    if (mode === "cycle") { a.addDependency(b); }
+    job.addTask(a);
+    a.addCommand(author.Command("late", {}));
+    job.addTask(b);
+    b.addDependency(author.Task("c", "misc"));  // too late: the job has its copy of b, without c
+}
+""")
+    plain = _compiled({}, script=script)
+    a, b = plain["tasks"]
+    assert a["name"] == "a" and [c["name"] for c in a["commands"]] == ["echo"], "addTask copies the task"
+    assert a["commands"][0]["parameters"] == {"exe": None, "n": None} and a["commands"][0]["total_step_count"] == 7
+    assert a["steps_total"] == 7 and b["dependencies"] == ["a"] and b["steps_total"] == 0
+    assert _compiled({}, "--addon", script=script)["tasks"][0]["commands"][0]["parameters"]["exe"] == "{blender}"
+    r = _compile({"mode": "sloppy"}, script=script)
+    assert r.returncode == 2 and "undeclared is not defined" in r.stderr, r.stderr
+    r = _compile({"mode": "cycle"}, script=script)
+    assert r.returncode == 2 and "circular dependency" in r.stderr, r.stderr
+
+
+def test_flamenco_submission_evals_give_the_batch_command_what_it_bakes(ldrm, tmp_path):
+    """The job type's `eval` expressions, evaluated as the Flamenco add-on does (eval(expr, {}, locals) with
+    bpy and C): lights lists the LDRM point lights the batch command would bake, one object per light data."""
+    if shutil.which("node") is None:
+        pytest.skip("needs node")
+    job_type = json.loads(subprocess.run(["node", COMPILER, "--job-type"], capture_output=True, text=True,
+                                         check=True).stdout)
+    evals = {s["key"]: s["eval"] for s in job_type["settings"] if "eval" in s}
+    _scene_file(tmp_path / "a.blend", lights=("Torch", "Brazier"), frames=(3, 40))
+    spot = bh.add_point_light("Spot")
+    spot.data.type = "SPOT"
+    twin = bpy.data.objects.new("Torch.twin", bpy.data.objects["Torch"].data)
+    bpy.context.scene.collection.objects.link(twin)
+    plain = bh.add_point_light("Plain")
+    assert not plain.data.ldrm.enabled
+    env = {"bpy": bpy, "C": bpy.context, "jobname": "shot", "settings": None}
+    values = {k: eval(e, {}, dict(env)) for k, e in evals.items()}
+    assert values == {"frames": "3-40", "lights": "Brazier, Torch", "scene": "Scene"}
+    batch = _batch(ldrm)
+    assert [o.name for o in batch.ldrm_light_objects(bpy.context.scene)] == ["Brazier", "Torch"]
 
 
 def test_cli_command_is_registered(ldrm, capsys):
