@@ -124,8 +124,10 @@ function chunkedFrames(frames, chunkSize) {
     return { chunks: chunks.map((c) => runsOf(chunkFrames(c))), listed };
 }
 
+// The named lights, each once (two tasks for one light would commit its bake folder at the same time).
 function lightNames(settings) {
-    return String(setting(settings, "lights")).split(",").map((s) => s.trim()).filter((s) => s.length > 0);
+    const names = String(setting(settings, "lights")).split(",").map((s) => s.trim()).filter((s) => s.length > 0);
+    return names.filter((name, i) => names.indexOf(name) === i);
 }
 
 function bakeArgs(settings, first, last, lights) {

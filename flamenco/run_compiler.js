@@ -32,7 +32,9 @@
 //       max(1, total_step_count).
 //   internal/manager/api_impl/jobs.go             SubmitJob compiles the submitted job as it is.
 //   addon/flamenco/job_types_propgroup.py         as_jobsettings(): the add-on submits every setting (--addon).
-// Parameters are exported as goja exports them: undefined becomes null, as JSON shows it.
+// Parameters are exported as goja exports them: undefined becomes null, as JSON shows it. Not modelled: the job
+// type etag check and the two-way variable replacement in the submitted settings (both need a Manager's
+// configuration), and the `{blender}` / `{blenderArgs}` expansion when a Worker is handed the task.
 "use strict";
 const fs = require("fs");
 const nodePath = require("path");

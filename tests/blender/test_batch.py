@@ -293,6 +293,10 @@ def test_flamenco_compiler_frame_syntax_and_bad_input():
     # the finishing task bakes the 9 frames of the gap (and would bake a flame over 1-30) itself
     assert job["tasks"][-1]["commands"][0]["total_step_count"] == 9 + 30
 
+    job = _compiled({"frames": "1-3", "lights": "Torch, Brazier,Torch", "blendfile": "/farm/x.blend"})
+    assert [t["name"] for t in job["tasks"]] == ["ldrm-chunk-1-3", "ldrm-light-Torch", "ldrm-light-Brazier",
+                                                 "ldrm-finish"], "a light named twice gets one task"
+
     bad = {"9-3": "empty range", "": "empty range", "abc": "invalid syntax", "1 10": "invalid syntax",
            "-5": "invalid syntax", "1-3-5": "invalid range"}
     for frames, expect in bad.items():
