@@ -18,6 +18,8 @@ log="$(mktemp -d)"
 trap 'rm -rf "$log"' EXIT
 status=0
 summary=()
+total_passed=0
+total_failed=0
 for line in $lines; do
   pyver="$(ldrm_line_python "$line")"
   if ! ldrm_find_python "$pyver" >/dev/null; then
@@ -33,12 +35,18 @@ for line in $lines; do
   fi
   t1=$SECONDS
   echo "===== Blender $line ($("$py" -c 'import bpy, numpy, sys; print("bpy", bpy.app.version_string, "| Python", sys.version.split()[0], "| numpy", numpy.__version__)' 2>/dev/null)) =====" >&2
-  "$py" -m pytest tests ldrm_addon "$@" 2>&1 | tee "$log/$line.txt"
+  "$py" -m pytest tests "$@" 2>&1 | tee "$log/$line.txt"
   rc=${PIPESTATUS[0]}
   [ "$rc" -ne 0 ] && status=1
   result="$(grep -E '^=* ?[0-9]+ (passed|failed|error)|^[0-9]+ (passed|failed)|no tests ran' "$log/$line.txt" | tail -1 | sed 's/=//g; s/^ *//; s/ *$//')"
   summary+=("Blender $line: ${result:-pytest exit $rc} (set-up $((t1 - t0)) s, tests $((SECONDS - t1)) s)")
+  p="$(grep -oE '[0-9]+ passed' <<<"$result" | awk '{s += $1} END {print s + 0}')"
+  f="$(grep -oE '[0-9]+ (failed|errors?)' <<<"$result" | awk '{s += $1} END {print s + 0}')"
+  total_passed=$((total_passed + ${p:-0}))
+  total_failed=$((total_failed + ${f:-0}))
+  [ "$rc" -ne 0 ] && [ "${f:-0}" -eq 0 ] && total_failed=$((total_failed + 1))
 done
 echo "===== summary =====" >&2
 for s in "${summary[@]}"; do echo "$s"; done
+echo "total: $total_passed passed, $total_failed failed"
 exit $status
