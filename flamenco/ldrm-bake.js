@@ -5,8 +5,8 @@
 //
 // Install: copy this file into the `scripts/` folder beside the flamenco-manager executable (Flamenco 3.7 and
 // newer load job types on demand; older Managers need a restart). In Blender's Flamenco add-on choose "LDRM
-// Bake", set the frames and chunk size, and submit. Workers need Blender with the ldrm extension installed and
-// enabled. How it works, where the results land and how to use them: docs/batch.md, section "Flamenco".
+// Bake", set the frames and chunk size, and submit. Workers need Blender with this version of the ldrm extension
+// (for --farm-progress) installed and enabled. How it works, where the results land and how to use them: docs/batch.md, section "Flamenco".
 //
 // Tasks (written with Flamenco's own frame syntax, "1-250", "1..250", "1-10,20-30" or "47"):
 //   ldrm-chunk-...  one per chunk of `chunk_size` listed frames (Flamenco's frameChunker), each running
@@ -20,6 +20,9 @@
 //   ldrm-finish     after everything else: `--save`. Commits what is left (with `lights` empty: every light's
 //                   bake, unlisted frames and all flames, one light after the other), attaches the bakes, writes
 //                   the dancing-shadow keys and saves the file the Worker opened.
+// Progress: every command carries a step count (author.Command's third argument), and --farm-progress makes ldrm
+// print one "Time: MM:SS.ss (...)" line per frame of one light computed, which the Worker counts as one step (it
+// matches ^Time: ([0-9:.]+), Blender's per-frame line; Flamenco internal/worker/command_blender.go).
 // The bake always covers FIRST..LAST, the first and last listed frame: an ldrm light needs a map at every frame
 // it is rendered at, so it is one contiguous image sequence.
 //
