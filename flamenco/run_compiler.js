@@ -45,7 +45,9 @@ class CompileError extends Error {}
 
 // ----- frame ranges: a port of js_globals.go ------------------------------------------------------------------
 function invalidRange(range, message, err) {
-    return new CompileError(err ? `invalid range "${range}":  ${message} (${err})` : `invalid range "${range}": ${message}`);
+    // ErrInvalidRange.Error(), two spaces and all
+    return new CompileError(err ? `invalid range "${range}":  ${message} (${err})`
+                                : `invalid range "${range}": ${message}`);
 }
 
 function goParseInt(s) {  // strconv.ParseInt(strings.TrimSpace(s), 10, 64)
@@ -322,10 +324,12 @@ const out = {
         name: t.name,
         type: t.type,
         priority: t.priority,
-        commands: t.commands.map((c) => ({ name: c.name, parameters: c.parameters, total_step_count: c.totalStepCount })),
+        commands: t.commands.map((c) => ({
+            name: c.name, parameters: c.parameters, total_step_count: c.totalStepCount })),
         dependencies: t.dependencies.map((d) => {
             if (!names.has(d.uuid)) {  // persistence/jobs.go: "a task depends on a task that is not part of this job"
-                process.stderr.write(`error: task "${t.name}" depends on task "${d.name}", which is not part of this job\n`);
+                process.stderr.write(`error: task "${t.name}" depends on task "${d.name}", ` +
+                                     "which is not part of this job\n");
                 process.exit(2);
             }
             return d.name;
