@@ -15,7 +15,7 @@ from bpy.props import BoolProperty
 from ..ldrm_addon.bake import LDRM_PATTERN, ldrm_frame_bake
 from ..ldrm_addon.errors import LdrmError
 from ..node_groups import light_tree
-from .common import ModalBake, active_point_light, bake_folder, is_point_light, ldrm_light_objects, scene_frames
+from .common import LdrmLightsPoll, ModalBake, active_point_light, bake_folder, ldrm_light_objects, scene_frames
 from .finish import map_finished
 from .scene_needs import resolve_params
 
@@ -38,7 +38,7 @@ class _Job:
                      p.border, self.first, self.last - self.first + 1, self.first, sequence=True)
 
 
-class LDRM_OT_bake(ModalBake, bpy.types.Operator):
+class LDRM_OT_bake(LdrmLightsPoll, ModalBake, bpy.types.Operator):
     """Bake the light's flickering radiance cube map over the scene's frame range and project it (Esc cancels)"""
 
     bl_idname = "ldrm.bake"
@@ -48,15 +48,6 @@ class LDRM_OT_bake(ModalBake, bpy.types.Operator):
     all_lights: BoolProperty(name="All LDRM Lights", default=False,
                              description="Bake every point light in the scene that has LDRM enabled, instead of "
                                          "only the active one")
-
-    @classmethod
-    def poll(cls, context):
-        if context.scene is None:
-            return False
-        if not is_point_light(context.active_object) and not ldrm_light_objects(context.scene):
-            cls.poll_message_set("Select a point light, or enable LDRM on one")
-            return False
-        return True
 
     def _objects(self, context) -> list:
         if self.all_lights:

@@ -72,6 +72,19 @@ class PointLightPoll:
         return True
 
 
+class LdrmLightsPoll:
+    """``poll`` of the operators that act on the active point light or, with *All LDRM Lights*, on every one."""
+
+    @classmethod
+    def poll(cls, context):
+        if context.scene is None:
+            return False
+        if not is_point_light(context.active_object) and not ldrm_light_objects(context.scene):
+            cls.poll_message_set("Select a point light, or enable LDRM on one")
+            return False
+        return True
+
+
 class ModalBake:
     """``execute`` (runs to the end: scripts, the command line) and ``invoke``/``modal`` (a progress bar, a few
     frames per timer tick, Esc cancels) for a bake operator. The operator provides ``_start(context)``,

@@ -34,7 +34,7 @@ from ..ldrm_addon.cubemap import CubeLayout
 from ..ldrm_addon.errors import BakeIOError, LdrmError, ParameterError
 from ..ldrm_addon.imageio import read_image
 from ..node_groups import projection
-from .common import PointLightPoll, active_point_light, is_point_light, ldrm_light_objects
+from .common import LdrmLightsPoll, PointLightPoll, active_point_light, ldrm_light_objects
 
 FACTORS = ("diffuse_factor", "specular_factor", "transmission_factor", "volume_factor")
 # Light settings a spot copies from its point light, so shadows and colour handling match.
@@ -294,7 +294,7 @@ def refresh(light, scene) -> bool:
 
 # ----- operators ----------------------------------------------------------------------------------------------
 
-class LDRM_OT_eevee_enable(bpy.types.Operator):
+class LDRM_OT_eevee_enable(LdrmLightsPoll, bpy.types.Operator):
     """Show the LDRM in EEVEE: spot lights at the light, fitted to its map frame by frame (real shadows; the
     point light stays for Cycles). Re-run after a re-bake or after changing energy, colour or strength"""
 
@@ -304,15 +304,6 @@ class LDRM_OT_eevee_enable(bpy.types.Operator):
 
     all_lights: BoolProperty(name="All LDRM Lights", default=False,
                              description="Set up every LDRM light of the scene instead of only the active one")
-
-    @classmethod
-    def poll(cls, context):
-        if context.scene is None:
-            return False
-        if not is_point_light(context.active_object) and not ldrm_light_objects(context.scene):
-            cls.poll_message_set("Select a point light, or enable LDRM on one")
-            return False
-        return True
 
     def execute(self, context):
         scene = context.scene

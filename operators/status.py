@@ -97,21 +97,34 @@ def _summary(manifest: dict, nbytes: int, mtime: float, changed: list[str], scen
             "reasons": reasons, "parameters": manifest.get("parameters", {})}
 
 
-def ldrm_status(light, scene) -> dict | None:
-    """The light's LDRM bake: ``first``, ``last``, ``size`` (face texels), ``bytes``, ``time`` (epoch s),
-    ``outdated`` and ``reasons`` (changed parameter names); None when nothing is baked where the light bakes."""
+def _read_bake(folder_of, light):
+    """(manifest, bytes, mtime, baked parameters) of the light's bake in ``folder_of(light)``, or None."""
     try:
-        read = _read(bake_folder(light))
+        read = _read(folder_of(light))
     except LdrmError:
         return None
     if read is None:
         return None
     manifest, nbytes, mtime = read
-    baked = manifest.get("parameters", {})
+    return manifest, nbytes, mtime, manifest.get("parameters", {})
+
+
+def _now(params_of, light, scene) -> dict:
+    """The parameters a bake would use now, as a dict ({} if the settings do not validate)."""
     try:
-        now = ldrm_params(light, scene).to_dict()
+        return params_of(light, scene).to_dict()
     except LdrmError:
-        now = {}
+        return {}
+
+
+def ldrm_status(light, scene) -> dict | None:
+    """The light's LDRM bake: ``first``, ``last``, ``size`` (face texels), ``bytes``, ``time`` (epoch s),
+    ``outdated`` and ``reasons`` (changed parameter names); None when nothing is baked where the light bakes."""
+    read = _read_bake(bake_folder, light)
+    if read is None:
+        return None
+    manifest, nbytes, mtime, baked = read
+    now = _now(ldrm_params, light, scene)
     # Auto Size decides the size at bake time from the camera: only a typed size can make a bake outdated.
     ignore = ("size",) if light.ldrm.auto_size else ()
     out = _summary(manifest, nbytes, mtime, changed_parameters(now, baked, ignore), scene)
@@ -121,20 +134,13 @@ def ldrm_status(light, scene) -> dict | None:
 
 def flame_status(light, scene) -> dict | None:
     """The same for the light's flame bake (``size`` is (width, height) in pixels); None without one."""
-    try:
-        read = _read(flame_folder(light))
-    except LdrmError:
-        return None
+    read = _read_bake(flame_folder, light)
     if read is None:
         return None
-    manifest, nbytes, mtime = read
-    baked = manifest.get("parameters", {})
+    manifest, nbytes, mtime, baked = read
     # Auto Size bakes a rescaled flame: compare the settings with the design it was rescaled from.
     auto = manifest.get("auto_size") or {}
-    try:
-        now = flame_params(light).to_dict()
-    except LdrmError:
-        now = {}
+    now = _now(lambda la, _scene: flame_params(la), light, scene)
     changed = changed_parameters(now, auto.get("design_parameters", baked))
     if bool(auto) != light.ldrm_flame.auto_size:
         changed.append("auto_size")
