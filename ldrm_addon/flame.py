@@ -31,6 +31,7 @@ frames, is spread over the K blended frames.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 from dataclasses import dataclass, field
@@ -48,7 +49,7 @@ from .errors import ParameterError
 
 __all__ = ["FlameParams", "MODELS", "FILE_FORMATS", "CLASSIC_RISE", "HALF_MAX", "MAX_BYTES", "ClassicFire",
            "LbmFire", "FlameSequence", "flame_rgba", "srgb_encode", "flame_manifest", "flame_frame_bake",
-           "bake_flame", "hash_uniform"]
+           "bake_flame", "hash_uniform", "scaled", "edge_window"]
 
 MODELS = ("classic", "lbm")
 FILE_FORMATS = ("exr", "png8", "png16")
@@ -72,6 +73,7 @@ _GOLDEN = 0x9E3779B97F4A7C15
 # Hash streams: one per use, so e.g. the jitter never correlates with the falloff noise.
 _STREAM_JITTER = 1
 _STREAM_FALLOFF = 2
+_STREAM_SWAY = 3
 _JITTER_TRIES = 8  # rejection samples per step for a point in the unit disc; all 8 miss with p = 4e-6
 
 
@@ -119,6 +121,11 @@ class FlameParams(ParamsMixin):
     radius: float = _p(10.0, "Radius of the heat source circle", 0.5, 4096.0, (2.0, 64.0), "px")
     turbulence: float = _p(4.0, "Radius within which the source centre jumps every step; larger values "
                                 "give a more turbulent flame (paper Figure 10)", 0.0, 4096.0, (0.0, 32.0), "px")
+    sway: float = _p(8.0, "How far the source wanders from side to side, smoothly, on top of its per-step "
+                          "jitter: the tongues lean and curl instead of standing still. 0 is Listing 1 as "
+                          "written (white jitter only, a nearly steady flame)", 0.0, 4096.0, (0.0, 32.0), "px")
+    sway_period: float = _p(20.0, "Frames between the sway's turns; longer is a calmer, slower sway", 0.5, 1.0e5,
+                            (2.0, 100.0), "frames")
     falloff_noise: float = _p(0.0, "Noise in the source falloff (paper Figure 11, right): 0 is the smooth "
                                    "radial falloff, 1 breaks it into speckles for a rougher flame", 0.0, 1.0)
     heat: float = _p(0.5, "Classic model: heat added per step at the source centre (Listing 1 'heat')",
@@ -146,6 +153,15 @@ class FlameParams(ParamsMixin):
                            "cool edges dim", 0.05, 10.0, (0.5, 4.0))
     alpha_gain: float = _p(2.0, "Opacity per unit heat, alpha = min(1, alpha_gain * heat); 0 gives a "
                                 "purely additive sprite", 0.0, 1000.0, (0.0, 10.0))
+    design_width: int = _p(128, "Width of the sprite the flame's lengths (radius, turbulence, sway, margin), "
+                                "steps and rates are given at. A sprite of another size shows the same flame "
+                                "scaled to fit it, so it is never cut by its sprite. 0 (with design_height 0): "
+                                "lengths are in this sprite's pixels", 0, 4096, (0, 1024), "px")
+    design_height: int = _p(256, "Height of the sprite the flame's lengths, steps and rates are given at (see "
+                                 "design_width)", 0, 4096, (0, 2048), "px")
+    edge_fade: float = _p(0.06, "Band along the sprite's border, as a fraction of its smaller side, over which "
+                                "whatever of the flame reaches the border fades out smoothly, so no edge is ever "
+                                "cut (0: off)", 0.0, 0.5, (0.0, 0.1))
     margin: int = _p(16, "Simulated pixels beyond the left, right and top edges, so flames that reach an "
                          "edge leave the image instead of piling up or draining at it (the LBM model uses at "
                          "least 16)", 0, 4096, (0, 64), "px")
@@ -159,9 +175,33 @@ class FlameParams(ParamsMixin):
         if self.loop_blend >= self.loop_frames:
             raise ParameterError(f"loop_blend ({self.loop_blend}) must be smaller than loop_frames "
                                  f"({self.loop_frames}); lower the blend or lengthen the loop")
-        if self.radius > max(self.width, self.height):
-            raise ParameterError(f"radius ({self.radius:g} px) is larger than the image ({self.width} x "
-                                 f"{self.height}); lower it")
+        if (self.design_width == 0) != (self.design_height == 0):
+            raise ParameterError(f"design size {self.design_width} x {self.design_height}: give both or neither "
+                                 f"(0 x 0: lengths in the sprite's own pixels)")
+        w, h = self.design_size
+        if self.radius > max(w, h):
+            raise ParameterError(f"radius ({self.radius:g} px) is larger than the image ({w} x {h}); lower it")
+
+    @property
+    def design_size(self) -> tuple[int, int]:
+        """(width, height) the lengths are given at: the design size, or the sprite's own."""
+        return (self.design_width, self.design_height) if self.design_width else (self.width, self.height)
+
+    @property
+    def fit_scale(self) -> float:
+        """How much larger a lattice cell of the design is than one of this sprite is small: the design scaled
+        by this fits the sprite (the smaller of the two ratios, so the flame fits both ways)."""
+        w, h = self.design_size
+        return min(self.width / w, self.height / h)
+
+    def resolved(self) -> "FlameParams":
+        """The same flame with every length in this sprite's pixels (design 0 x 0): the design scaled by
+        :attr:`fit_scale` (:func:`scaled`). Unchanged if the design is the sprite's own size."""
+        if not self.design_width:
+            return self
+        if self.design_size == (self.width, self.height):
+            return dataclasses.replace(self, design_width=0, design_height=0)
+        return scaled(self, self.fit_scale, self.width, self.height, clamp=True)
 
     @property
     def frame_steps(self) -> int:
@@ -176,6 +216,43 @@ class FlameParams(ParamsMixin):
     @property
     def warmup_steps(self) -> int:
         return int(math.ceil(self.warmup * self.height / self.rise_speed - 1e-9))
+
+
+def _steps(design: int, k: float, up: bool = False) -> int:
+    if up:
+        return max(1, int(math.ceil(design * k - 1e-9)))
+    return max(1, int(math.floor(design * k + 0.5)))  # half up (round() would take 4.5 to 4)
+
+
+def scaled(p: FlameParams, k: float, width: int, height: int, clamp: bool = False) -> FlameParams | None:
+    """The flame ``p`` (lengths in the pixels of ``p.design_size``) on a lattice k times finer, on a sprite
+    ``width`` x ``height``, with every length in that sprite's pixels (design 0 x 0); ``ldrm_addon.flame_size``
+    says what scales how and why. Where an LBM coefficient would leave the solver's stable range the result is
+    None, or with ``clamp`` the coefficient is held at the limit (a slightly more viscous flame)."""
+    changes = {"width": width, "height": height, "design_width": 0, "design_height": 0,
+               "radius": max(0.5, p.radius * k), "turbulence": p.turbulence * k, "sway": p.sway * k,
+               "margin": int(math.ceil(p.margin * k - 1e-9))}
+    if p.model == "classic":
+        changes.update(steps_per_frame=_steps(p.steps_per_frame, k), life=p.life ** (1.0 / k))
+    else:
+        # Steps round up, so the lattice speed, which absorbs the rounding, only ever falls (the default
+        # lbm_speed is already the solver's maximum).
+        s = _steps(p.lbm_steps_per_frame, k, up=True)
+        r = p.lbm_steps_per_frame / s            # new steps per old step, inverted: dt' / dt
+        speed = p.lbm_speed * k * r              # u dt / dx, in cells per step
+        coeff = k * k * r                        # nu dt / dx^2
+        tau = 0.5 + (p.lbm_tau - 0.5) * coeff
+        if tau < _lbm.TAU_MIN or speed > _lbm.U_MAX:
+            if not clamp:
+                return None
+            tau, speed = max(tau, _lbm.TAU_MIN), min(speed, _lbm.U_MAX)
+        # the heat diffusivity is held at the solver's smallest where it would fall below (a coarse lattice
+        # is then slightly more diffusive than its design; the flow's own mixing dominates there anyway)
+        changes.update(lbm_steps_per_frame=s, lbm_speed=speed, lbm_tau=tau,
+                       lbm_diffusivity=max(_lbm.KAPPA_MIN, p.lbm_diffusivity * coeff),
+                       lbm_cooling=1.0 - (1.0 - p.lbm_cooling) ** r,
+                       lbm_source_rate=1.0 - (1.0 - p.lbm_source_rate) ** r)
+    return dataclasses.replace(p, **changes)
 
 
 # ---------------------------------------------------------------------------------------------- randomness
@@ -210,6 +287,18 @@ def hash_uniform(seed: int, stream: int, step, index) -> NDArray[np.float64]:
     return (z >> np.uint64(11)).astype(np.float64) * 2.0 ** -53
 
 
+def _sway(seed: int, steps: NDArray[np.int64], period: float) -> NDArray[np.float64]:
+    """Smooth noise in [-1, 1] of the step number: hashed values every ``period`` steps, joined by smoothstep
+    (value noise), so the source wanders instead of jumping."""
+    x = steps / period
+    i = np.floor(x)
+    f = x - i
+    i = i.astype(np.int64)
+    a = hash_uniform(seed, _STREAM_SWAY, i, 0) * 2.0 - 1.0
+    b = hash_uniform(seed, _STREAM_SWAY, i + 1, 0) * 2.0 - 1.0
+    return a + (b - a) * (f * f * (3.0 - 2.0 * f))
+
+
 def _disc_jitter(seed: int, steps: NDArray[np.int64]) -> NDArray[np.float64]:
     """A point uniform in the unit disc per step, shape (n, 2): the first of 8 hashed candidates in the square
     [-1, 1]^2 that falls inside (no trigonometry, so no libm differences between platforms)."""
@@ -226,12 +315,17 @@ def _disc_jitter(seed: int, steps: NDArray[np.int64]) -> NDArray[np.float64]:
 # ---------------------------------------------------------------------------------------------- the source
 class _Source:
     """The jittered circular heat source of Listing 1, in simulation cells (x right, y up, cell centres at
-    integer + 0.5). ``stamp(step)`` gives the block of cells it covers and its falloff there."""
+    integer + 0.5). ``stamp(step)`` gives the block of cells it covers and its falloff there.
+
+    Listing 1 jitters the centre afresh every step (white noise within the turbulence radius): the lattice
+    averages that away, so the flame hardly moves. ``sway`` adds a smooth side-to-side wander (period
+    ``sway_period`` frames), which the rising heat carries up as leaning, curling tongues."""
 
     _CHUNK = 1024  # steps whose jitter is hashed at once
 
     def __init__(self, p: FlameParams, x0: float, y0: float, nx: int, ny: int):
         self.seed, self.r, self.turb, self.noise = p.seed, p.radius, p.turbulence, p.falloff_noise
+        self.sway, self.period = p.sway, p.sway_period * p.frame_steps
         self.x0, self.y0, self.nx, self.ny = x0, y0, nx, ny
         self._chunk_start = None
         self._jit = None
@@ -239,10 +333,13 @@ class _Source:
     def centre(self, step: int) -> tuple[float, float]:
         c = step // self._CHUNK
         if self._chunk_start != c:
-            self._jit = _disc_jitter(self.seed, np.arange(c * self._CHUNK, (c + 1) * self._CHUNK, dtype=np.int64))
+            steps = np.arange(c * self._CHUNK, (c + 1) * self._CHUNK, dtype=np.int64)
+            self._jit = self.turb * _disc_jitter(self.seed, steps)
+            if self.sway > 0.0:
+                self._jit[:, 0] += self.sway * _sway(self.seed, steps, self.period)
             self._chunk_start = c
         dx, dy = self._jit[step - c * self._CHUNK]
-        return self.x0 + self.turb * dx, self.y0 + self.turb * dy
+        return self.x0 + dx, self.y0 + dy
 
     def stamp(self, step: int) -> tuple[slice, slice, NDArray[np.float32]] | None:
         """(rows, cols, falloff) of the cells within the circle at ``step`` (falloff 0 outside the circle,
@@ -430,12 +527,29 @@ def _make_sim(p: FlameParams):
 
 
 # ---------------------------------------------------------------------------------------------- sequence
+def edge_window(width: int, height: int, fade: float) -> NDArray[np.float32] | None:
+    """(height, width) float32 weights: 0 on the outermost row and column, rising smoothly (smoothstep) to 1
+    over a band ``fade`` x min(width, height) pixels wide (at least one pixel); None for ``fade`` 0. Whatever
+    a flame sends to its sprite's border fades out there instead of being cut."""
+    if fade <= 0.0:
+        return None
+    band = max(1.0, fade * min(width, height))
+
+    def ramp(n: int) -> NDArray[np.float64]:
+        i = np.arange(n)
+        d = np.clip(np.minimum(i, n - 1 - i) / band, 0.0, 1.0)
+        return d * d * (3.0 - 2.0 * d)
+
+    return (ramp(height)[:, None] * ramp(width)[None, :]).astype(np.float32)
+
+
 class FlameSequence:
     """Heat images of a flame sequence by frame number; call :meth:`heat` in any order (in increasing order
     is fastest: the simulation then runs once)."""
 
     def __init__(self, params: FlameParams):
-        self.params = p = params
+        self.params = p = params.resolved()   # lengths in the sprite's pixels
+        self._fade = edge_window(p.width, p.height, p.edge_fade)
         self._sim = None
         self._raw_index = None     # raw frame the simulator currently holds
         self._cache: dict[int, NDArray] = {}
@@ -503,16 +617,16 @@ class FlameSequence:
         """The heat image of ``frame``, (height, width) float32 in [0, 1], row 0 at the top."""
         p = self.params
         i = self.loop_index(frame)
-        if not p.loop:
-            return self.raw(i)
-        k = p.loop_blend
-        if i >= k:
-            return self.raw(i)
-        if (i + p.loop_frames) not in self._cache:
-            self._fill_loop()
-        w = np.float32((i + 1) / (k + 1))
-        out = self._cache[i] * w
-        out += self._cache[i + p.loop_frames] * (np.float32(1.0) - w)
+        if not p.loop or i >= p.loop_blend:
+            out = self.raw(i)
+        else:
+            if (i + p.loop_frames) not in self._cache:
+                self._fill_loop()
+            w = np.float32((i + 1) / (p.loop_blend + 1))
+            out = self._cache[i] * w
+            out += self._cache[i + p.loop_frames] * (np.float32(1.0) - w)
+        if self._fade is not None:
+            out *= self._fade
         return out
 
 
@@ -559,6 +673,7 @@ def flame_rgba(heat: NDArray, params: FlameParams, table: BlackbodyTable | None 
 # ---------------------------------------------------------------------------------------------- baking
 def flame_manifest(params: FlameParams, file_format: str = "exr") -> dict:
     p = params
+    sim = params.resolved()
     if file_format == "exr":
         pixels = {"type": "half", "channels": ["R", "G", "B", "A"], "colorspace": "Linear Rec.709",
                   "transfer": "linear", "alpha": "premultiplied", "compression": "zip"}
@@ -578,8 +693,9 @@ def flame_manifest(params: FlameParams, file_format: str = "exr") -> dict:
                                "frames from start_frame"})
     return {"kind": "flame", "format": "flame-sprite-sequence", "format_version": 1, "model": p.model,
             "seed": p.seed, "parameters": p.to_dict(), "pixels": pixels,
-            "sequence": {"start_frame": p.start_frame, "warmup_steps": p.warmup_steps,
-                         "steps_per_frame": p.frame_steps, "loop": loop},
+            "sequence": {"start_frame": p.start_frame, "warmup_steps": sim.warmup_steps,
+                         "steps_per_frame": sim.frame_steps, "loop": loop},
+            "simulated": sim.to_dict(),
             "flame_power": {"key": "flame_power",
                             "definition": "sum of heat in [0, 1] over the frame's pixels (total emitted heat)",
                             "luminance_key": "luminance",

@@ -38,8 +38,10 @@ FLAME_COLUMNS = [("model", "model", "s"), ("size", "lattice", "s"), ("steps", "s
 
 
 def design_flame(model: str = "classic"):
-    """The torch preset's flame, loop off (a loop's cross-fade would blur the statistics)."""
-    p = get_preset("torch").flame_params(loop=False)
+    """The torch preset's flame, loop and sway off: a loop's cross-fade would blur the statistics, and the
+    sway's slow wander (a rigid side-to-side motion of the source, the same on every lattice) needs far more
+    frames to average out than the lattice's own error does."""
+    p = get_preset("torch").flame_params(loop=False, sway=0.0)
     if model == "lbm":
         p = dataclasses.replace(p, model="lbm")
     return p

@@ -1,11 +1,15 @@
 """The same flame on another lattice, and the lattice a scene needs ("model only what a scene needs").
 
+The scaling itself is :func:`ldrm_addon.flame.scaled`, which a sprite also uses to show the flame of its design
+size (``design_width`` x ``design_height``) scaled to fit it; here a flame is first resolved to its sprite's
+pixels (:meth:`~.flame.FlameParams.resolved`) and then put on another lattice.
+
 :class:`~.flame.FlameParams` are in lattice units: pixels of the sprite and simulation steps. Baking "the same
 flame" at another resolution therefore means changing more than width and height. :func:`rescale` keeps the
 flame fixed in *sprite units* (lengths as fractions of the sprite, times in frames) while the lattice gets
 k = new height / design height times finer:
 
-* lengths (width, radius, turbulence, margin) scale by k;
+* lengths (width, radius, turbulence, sway, margin) scale by k (the sway's period is in frames: unchanged);
 * steps per frame scale by k (rounded, at least 1), so a step still moves heat the same fraction of the sprite
   per frame: Listing 1 moves heat 3/4 cell per step (section 5.6); the LBM keeps its lattice Mach number
   (acoustic scaling: ``lbm_speed`` in cells/step is unchanged when the steps scale exactly by k);
@@ -33,7 +37,7 @@ import math
 from . import lbm as _lbm
 from . import validate
 from .errors import ParameterError
-from .flame import FlameParams
+from .flame import FlameParams, scaled
 
 __all__ = ["rescale", "min_height", "choose_height", "MIN_HEIGHT", "MAX_HEIGHT", "HEIGHT_STEP"]
 
@@ -45,17 +49,13 @@ def _round_up(x: float, step: int = HEIGHT_STEP) -> int:
     return int(step * math.ceil(x / step - 1e-9))
 
 
-def _steps(design: int, k: float, up: bool = False) -> int:
-    if up:
-        return max(1, int(math.ceil(design * k - 1e-9)))
-    return max(1, int(math.floor(design * k + 0.5)))  # half up (round() would take 4.5 to 4)
-
-
 def rescale(params: FlameParams, height: int) -> FlameParams:
     """``params`` (a flame designed at ``params.height`` pixels) on a lattice ``height`` pixels tall; see the
     module docstring for what scales how. Raises ParameterError when the result is out of the model's range
     (an LBM too coarse for its viscosity, say), naming the smallest height that works."""
     height = int(validate.finite("flame height", height, 8, 4096))
+    if height == params.height and params.design_size == (params.width, params.height):
+        return params
     out = _rescaled(params, height)
     if out is None:
         raise ParameterError(f"the LBM flame designed at {params.height} px cannot run on {height} px: its "
@@ -65,40 +65,20 @@ def rescale(params: FlameParams, height: int) -> FlameParams:
 
 
 def _rescaled(p: FlameParams, height: int) -> FlameParams | None:
-    """The rescaled parameters, or None where an LBM coefficient leaves the solver's stable range."""
+    """The rescaled parameters (lengths in the new lattice's pixels), or None where an LBM coefficient leaves
+    the solver's stable range."""
+    p = p.resolved()
     if height == p.height:
         return p
     k = height / p.height
-    width = max(8, int(round(p.width * k)))
-    changes = {"width": width, "height": height, "radius": max(0.5, p.radius * k), "turbulence": p.turbulence * k,
-               "margin": int(math.ceil(p.margin * k - 1e-9))}
-    if p.model == "classic":
-        s = _steps(p.steps_per_frame, k)
-        changes.update(steps_per_frame=s, life=p.life ** (1.0 / k))
-    else:
-        # Steps round up, so the lattice speed, which absorbs the rounding, only ever falls (the default
-        # lbm_speed is already the solver's maximum).
-        s = _steps(p.lbm_steps_per_frame, k, up=True)
-        r = p.lbm_steps_per_frame / s            # new steps per old step, inverted: dt' / dt
-        speed = p.lbm_speed * k * r              # u dt / dx, in cells per step
-        coeff = k * k * r                        # nu dt / dx^2
-        # the heat diffusivity is held at the solver's smallest where it would fall below (a coarse lattice
-        # is then slightly more diffusive than its design; the flow's own mixing dominates there anyway)
-        changes.update(lbm_steps_per_frame=s, lbm_speed=speed,
-                       lbm_tau=0.5 + (p.lbm_tau - 0.5) * coeff,
-                       lbm_diffusivity=max(_lbm.KAPPA_MIN, p.lbm_diffusivity * coeff),
-                       lbm_cooling=1.0 - (1.0 - p.lbm_cooling) ** r,
-                       lbm_source_rate=1.0 - (1.0 - p.lbm_source_rate) ** r)
-        if changes["lbm_tau"] < _lbm.TAU_MIN or speed > _lbm.U_MAX:
-            return None
-    return dataclasses.replace(p, **changes)
+    return scaled(p, k, max(8, int(round(p.width * k))), height)
 
 
 def min_height(params: FlameParams) -> int:
     """The smallest lattice height (a multiple of 8) on which ``params`` is still the same flame: one step per
     frame at least (fewer would make the flame rise faster), and for the LBM a relaxation time of at least
     TAU_MIN."""
-    p = params
+    p = params.resolved()
     steps = p.steps_per_frame if p.model == "classic" else p.lbm_steps_per_frame
     h = p.height / steps                                     # k >= 1 / steps
     if p.model == "lbm":
@@ -117,7 +97,7 @@ def choose_height(params: FlameParams, screen_px: float | None, oversample: floa
     range; None if the camera never sees it). Returns (height, reasons): one lattice cell per camera pixel times
     ``oversample`` (finer cells cannot change a pixel), within [min_height, MAX_HEIGHT]; unseen sprites keep
     their design height (``unseen`` says why, for the summary)."""
-    p = params
+    p = params.resolved()
     oversample = validate.finite("oversample", oversample, 0.25, 8.0)
     floor = min_height(p)
     reasons = {"design_size": [p.width, p.height], "min_height": floor, "oversample": oversample}

@@ -144,6 +144,9 @@ def _ldrm(**kw) -> dict:
 
 
 def _flame(**kw) -> dict:
+    """A preset's flame: its lengths are given at its own sprite size (its design size), so a sprite of another
+    size shows it scaled to fit."""
+    kw = {"design_width": kw["width"], "design_height": kw["height"], **kw}
     FlameParams(**kw)
     return kw
 
@@ -178,7 +181,7 @@ _FIRE = (
     Preset("torch", "Torch", "A wall torch: lively orange flicker in patches, dancing shadows and a flame", "fire",
            ldrm=_ldrm(frequency=1.5, speed=1.2, octaves=3, contrast=1.5, bias=0.0, depth=0.7, gamma=1.5,
                       t_min=1300.0, t_max=2300.0, flicker=0.1, flicker_speed=3.0),
-           flame=_flame(model="classic", width=64, height=128, radius=6.0, turbulence=3.0, heat=0.5, life=0.985,
+           flame=_flame(model="classic", width=64, height=128, radius=6.0, turbulence=3.0, heat=0.5, life=0.97,
                         t_min=1300.0, t_max=2300.0, loop=True, loop_frames=48, loop_blend=12),
            light={"energy": 250.0, "shadow_soft_size": 0.06, "color": (1.0, 1.0, 1.0)},
            jitter=(0.025, 2.5),
@@ -187,8 +190,8 @@ _FIRE = (
     Preset("candle", "Candle", "A candle: a calm, warm, nearly even light that sways gently", "fire",
            ldrm=_ldrm(frequency=0.8, speed=0.6, octaves=2, contrast=0.8, bias=0.3, depth=0.35, gamma=1.2,
                       t_min=1700.0, t_max=2100.0, flicker=0.08, flicker_speed=1.5),
-           flame=_flame(model="classic", width=32, height=96, radius=4.0, turbulence=1.0, heat=0.6, life=0.99,
-                        t_min=1600.0, t_max=2400.0, loop=True, loop_frames=48, loop_blend=12),
+           flame=_flame(model="classic", width=32, height=96, radius=4.0, turbulence=1.5, sway=2.0, heat=0.6,
+                        life=0.965, t_min=1600.0, t_max=2400.0, loop=True, loop_frames=48, loop_blend=12),
            light={"energy": 15.0, "shadow_soft_size": 0.01, "color": (1.0, 1.0, 1.0)},
            jitter=(0.004, 1.5),
            fan={"enabled": True, "planes": 2, "world_height": 0.06, "offset": -0.01, "strength": 1.0,
@@ -207,8 +210,9 @@ _FIRE = (
     Preset("fireplace", "Fireplace", "Embers in a hearth: a low, slow, deep orange glow", "fire",
            ldrm=_ldrm(frequency=1.2, speed=0.8, octaves=3, contrast=1.2, bias=-0.3, depth=0.6, gamma=1.5,
                       t_min=1200.0, t_max=1900.0, flicker=0.05, flicker_speed=1.5),
-           flame=_flame(model="classic", width=128, height=96, radius=20.0, turbulence=8.0, heat=0.35,
-                        life=0.975, t_min=1100.0, t_max=1900.0, loop=True, loop_frames=48, loop_blend=12),
+           flame=_flame(model="classic", width=128, height=96, radius=16.0, turbulence=8.0, heat=0.35,
+                        life=0.93, source_y=0.25, t_min=1100.0, t_max=1900.0, loop=True, loop_frames=48,
+                        loop_blend=12),
            light={"energy": 500.0, "shadow_soft_size": 0.15, "color": (1.0, 1.0, 1.0)},
            jitter=(0.03, 1.0),
            fan={"enabled": True, "planes": 3, "world_height": 0.5, "offset": -0.2, "strength": 1.0,
@@ -226,8 +230,8 @@ _OTHER = (
            "colour (the blackbody has no green fire)", "other",
            ldrm=_ldrm(frequency=2.5, speed=2.0, octaves=3, contrast=2.5, bias=0.0, depth=0.8, gamma=1.5,
                       t_min=6500.0, t_max=15000.0, flicker=0.2, flicker_speed=4.0),
-           flame=_flame(model="classic", width=64, height=128, radius=6.0, turbulence=5.0, heat=0.5, life=0.985,
-                        t_min=6500.0, t_max=15000.0, loop=True, loop_frames=48, loop_blend=12),
+           flame=_flame(model="classic", width=64, height=128, radius=6.0, turbulence=5.0, heat=0.5, life=0.97,
+                        source_y=0.1, t_min=6500.0, t_max=15000.0, loop=True, loop_frames=48, loop_blend=12),
            light={"energy": 200.0, "shadow_soft_size": 0.05, "color": (0.25, 1.0, 0.45)},
            jitter=(0.02, 1.0),
            fan={"enabled": True, "planes": 3, "world_height": 0.35, "offset": -0.06, "strength": 1.0,

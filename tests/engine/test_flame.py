@@ -32,7 +32,9 @@ TOL_HALF = 2.0 ** -11
 TOL_SHIFT = 1e-5
 # Loop seam: the last -> first difference within 1.5x the median frame-to-frame difference (the issue's bound).
 SEAM_FACTOR = 1.5
-SMALL = dict(width=64, height=96, radius=6.0, turbulence=3.0, heat=0.5, life=0.985, source_y=0.12)
+# Listing 1 as written, lengths in the sprite's own pixels, no edge fade: the mechanism tests' flame.
+LISTING = dict(sway=0.0, design_width=0, design_height=0, edge_fade=0.0)
+SMALL = dict(width=64, height=96, radius=6.0, turbulence=3.0, heat=0.5, life=0.985, source_y=0.12, **LISTING)
 
 
 def sha256(path):
@@ -69,7 +71,7 @@ def listing1_literal(p: FlameParams, fire: ClassicFire, steps: int) -> np.ndarra
 def test_classic_is_listing1():
     """ClassicFire(edges="listing") is Listing 1 cell for cell; its image is the texture flipped, since
     OpenImageIO's row 0 is the top and the texture's y points up."""
-    p = FlameParams(width=20, height=28, radius=4.0, turbulence=2.0, heat=0.7, life=0.99, source_y=0.3,
+    p = FlameParams(width=20, height=28, radius=4.0, turbulence=2.0, heat=0.7, life=0.99, source_y=0.3, **LISTING,
                     margin=0)
     fire = ClassicFire(p, edges="listing")
     fire.advance(30)
@@ -188,7 +190,7 @@ def test_listing1_border_is_a_heat_sink():
 def test_open_top_lets_heat_leave():
     """A tall flame reaches the top: the outflow row neither piles heat up nor sucks it out (the top rows
     follow the rows below smoothly, instead of going to 0 as under Listing 1)."""
-    p = FlameParams(width=32, height=48, radius=5.0, turbulence=1.0, heat=2.0, life=0.999, margin=0)
+    p = FlameParams(width=32, height=48, radius=5.0, turbulence=1.0, heat=2.0, life=0.999, margin=0, **LISTING)
     t = lattice_heat(p, steps=600)
     top = t[-6:].sum(axis=1)
     assert top.min() > 0.5 and np.all(np.abs(np.diff(top)) < 0.1 * top.max())

@@ -100,7 +100,7 @@ def test_rescaled_flames_converge_and_beat_naive_resizing():
     assert errs[1]["mean_rms"] < 0.6 * errs[0]["mean_rms"]
     assert 0.7 < errs[1]["power_ratio"] < 1.0
     # resizing the lattice without rescaling the flame (lattice-unit radii, steps and life) is far off
-    naive = dataclasses.replace(TORCH, width=32, height=64)
+    naive = dataclasses.replace(TORCH, width=32, height=64, design_width=0, design_height=0)
     bad = flame_report._compare(flame_report.flame_stats(naive, 96), ref)
     assert bad["mean_rms"] > 2 * errs[1]["mean_rms"]
 
