@@ -61,6 +61,39 @@ def scene_frames(scene) -> tuple[int, int]:
     return scene.frame_start, scene.frame_end
 
 
+HELPERS = "LDRM Helpers"
+HELPERS_TAG = "ldrm_helpers"
+
+
+def helpers_collection(scene) -> bpy.types.Collection:
+    """The one collection that holds the helpers LDRM makes for its lights (EEVEE spots, flame fans), each in a
+    sub-collection, linked once into ``scene``: the outliner shows one "LDRM Helpers" entry, collapsed out of the
+    way, beside the artist's own collections (the helpers are also parented to their light)."""
+    coll = next((c for c in bpy.data.collections if c.get(HELPERS_TAG)), None)
+    if coll is None:
+        coll = bpy.data.collections.new(HELPERS)
+        coll[HELPERS_TAG] = True
+    if coll.name not in scene.collection.children:
+        scene.collection.children.link(coll)
+    return coll
+
+
+def link_helper_collection(scene, coll) -> None:
+    """Put ``coll`` (one light's helpers) under :func:`helpers_collection`, and nowhere else in ``scene``."""
+    parent = helpers_collection(scene)
+    if coll.name in scene.collection.children:
+        scene.collection.children.unlink(coll)
+    if coll.name not in parent.children:
+        parent.children.link(coll)
+
+
+def drop_empty_helpers_collection() -> None:
+    """Remove the helpers collection once nothing is left in it."""
+    coll = next((c for c in bpy.data.collections if c.get(HELPERS_TAG)), None)
+    if coll is not None and not coll.children and not coll.objects:
+        bpy.data.collections.remove(coll)
+
+
 class PointLightPoll:
     """``poll`` of the operators that act on the active point light."""
 

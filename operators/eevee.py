@@ -34,7 +34,8 @@ from ..ldrm_addon.cubemap import CubeLayout
 from ..ldrm_addon.errors import BakeIOError, LdrmError, ParameterError
 from ..ldrm_addon.imageio import read_image
 from ..node_groups import projection
-from .common import LdrmLightsPoll, PointLightPoll, active_point_light, ldrm_light_objects
+from .common import (LdrmLightsPoll, PointLightPoll, active_point_light, drop_empty_helpers_collection,
+                     ldrm_light_objects, link_helper_collection)
 
 FACTORS = ("diffuse_factor", "specular_factor", "transmission_factor", "volume_factor")
 # Light settings a spot copies from its point light, so shadows and colour handling match.
@@ -175,8 +176,7 @@ def enable(obj, scene, count: int | None = None, progress=None) -> dict:
     if coll is None:
         coll = bpy.data.collections.new(f"LDRM EEVEE {light.name}")
         s.eevee_collection = coll
-    if coll.name not in scene.collection.children:
-        scene.collection.children.link(coll)
+    link_helper_collection(scene, coll)
 
     # Spot k's power at frame f: point energy(f) x strength x fitted RGB; stored as energy x colour (<= 1).
     fr = np.asarray(frames, dtype=np.float64)
@@ -247,6 +247,7 @@ def disable(light) -> bool:
     coll = s.eevee_collection
     if coll is not None and not any(True for _ in coll.all_objects) and not coll.children:
         bpy.data.collections.remove(coll)
+        drop_empty_helpers_collection()
     if s.eevee_active:
         for f, v in zip(FACTORS, s.eevee_saved_factors):
             setattr(light, f, v)

@@ -98,7 +98,10 @@ def test_cluster_is_made_and_removed_exactly(ldrm, tmp_path):
     assert len(spots) == 24 and all(o.data.type == "SPOT" for o in spots)
     assert all(getattr(obj.data, f) == 0.0 for f in FACTORS)
     assert all(o.data.diffuse_factor == pytest.approx(0.7) for o in spots)
-    assert obj.data.ldrm.eevee_collection.name in scene.collection.children
+    # grouped in the outliner: one "LDRM Helpers" collection in the scene, the light's spots in a child of it
+    helpers = ldrm.operators.common.helpers_collection(scene)
+    assert obj.data.ldrm.eevee_collection.name in helpers.children
+    assert obj.data.ldrm.eevee_collection.name not in scene.collection.children
     assert all(o.name in obj.data.ldrm.eevee_collection.objects for o in spots)
     # hidden from Cycles by a zero-strength light tree, which EEVEE ignores
     for o in spots:
