@@ -200,9 +200,11 @@ _FIRE = (
            ldrm=_ldrm(frequency=2.2, speed=1.6, octaves=4, contrast=2.0, bias=-0.2, depth=0.8, gamma=1.8,
                       t_min=1100.0, t_max=2100.0, flicker=0.15, flicker_speed=2.5),
            # The lattice-Boltzmann flame: buoyant tongues that curl and break off, where Listing 1 gives a
-           # soft glowing column at this size (~3 s for 48 frames at 96 x 128 on 2 cores).
-           flame=_flame(model="lbm", width=96, height=128, radius=18.0, turbulence=10.0, falloff_noise=0.5,
-                        t_min=1100.0, t_max=2200.0, loop=True, loop_frames=48, loop_blend=12),
+           # soft glowing column at this size. Its source sits a fifth
+           # up the sprite and its heat cools (0.006 per step) so the tongues fade before the sprite's top.
+           flame=_flame(model="lbm", width=96, height=128, radius=12.0, turbulence=6.0, sway=6.0,
+                        falloff_noise=0.5, source_y=0.2, lbm_cooling=0.006, t_min=1100.0, t_max=2200.0, loop=True,
+                        loop_frames=48, loop_blend=12),
            light={"energy": 800.0, "shadow_soft_size": 0.25, "color": (1.0, 1.0, 1.0)},
            jitter=(0.06, 1.5),
            fan={"enabled": True, "planes": 4, "world_height": 0.9, "offset": -0.35, "strength": 1.0,

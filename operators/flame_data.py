@@ -400,7 +400,46 @@ def build_fan(obj, scene=None, planes: int | None = None) -> list:
         plane.hide_select = True
         _set_plane_state(plane, s)
         out.append(plane)
+    hold_at_rest(obj, out)
     return out
+
+
+REST_GROUP = "LDRM Flame Rest"
+REST_TAG = "ldrm_flame_rest_action"
+
+
+def _delta_path(obj) -> tuple[np.ndarray, np.ndarray]:
+    """(frames, (n, 3) delta location) of ``obj``: its keyed frames (the dancing shadows' keys) or, unkeyed,
+    one row with its static delta location."""
+    curves = [compat.find_fcurve(obj, "delta_location", i) for i in range(3)]
+    frames = sorted({kp.co.x for fc in curves if fc is not None for kp in fc.keyframe_points})
+    if not frames:
+        return np.zeros(0), np.array([tuple(obj.delta_location)], dtype=np.float64)
+    d = np.array([[fc.evaluate(f) if fc is not None else obj.delta_location[i] for i, fc in enumerate(curves)]
+                  for f in frames], dtype=np.float64)
+    return np.array(frames, dtype=np.float64), d
+
+
+def hold_at_rest(obj, planes) -> None:
+    """Keep the fan at the light's rest position: the flame stays on what it burns from (the torch handle, the
+    wick, the logs) while the light itself wanders for its dancing shadows (paper 5.2: the jitter stands for the
+    flame's light moving about inside it, not for the flame leaving its fuel).
+
+    The dancing shadows are keys on the light object's delta location; each plane gets the opposite keys on its
+    own delta location (turned into the plane's parent space, the light's rotation and scale undone), so the
+    two cancel. Keyframes, not drivers; written whenever the fan is built, so bake the flame again after
+    changing the dancing shadows."""
+    frames, d = _delta_path(obj)
+    m = obj.matrix_world.to_3x3()
+    inv = np.array(m.inverted_safe()) if abs(m.determinant()) > 1e-12 else np.eye(3)
+    back = -(d @ inv.T)
+    for plane in planes:
+        compat.remove_keys(plane, "delta_location", tag=REST_TAG)
+        if len(frames):
+            for axis in range(3):
+                compat.write_keys(plane, "delta_location", axis, frames, back[:, axis], "LINEAR", group=REST_GROUP,
+                                  tag=REST_TAG)
+        plane.delta_location = tuple(back[0])
 
 
 def remove_fan(obj) -> int:

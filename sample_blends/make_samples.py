@@ -1,6 +1,7 @@
-"""Generate the sample scenes in this folder (run from the repository root, after scripts/bootstrap.sh):
+"""Generate the sample scenes in this folder (run from the repository root, after scripts/bootstrap.sh), with the
+OLDEST supported Blender line, so every supported line opens them without a "newer Blender" warning:
 
-    .venv/blender-5.2/bin/python sample_blends/make_samples.py
+    .venv/blender-4.5/bin/python sample_blends/make_samples.py
 
 - torch_corridor.blend: a torch-lit stone corridor with bump-mapped walls, like the paper's Figure 5.
 - candle_table.blend: a candle (the Candle preset, with its flame) on a wooden table in a plastered room.
@@ -117,16 +118,26 @@ def render_settings(scene, res=(480, 270), samples=48):
         scene.world.node_tree.nodes["Background"].inputs["Strength"].default_value = 0.0
 
 
+# The torch's light sits this far above the top of its handle, inside the flame; the flame's base (its heat
+# source, Base Offset below the light) sits FLAME_SINK into the handle's top, so the flame burns from it.
+TORCH_LIGHT_ABOVE = 0.08
+FLAME_SINK = 0.005
+
+
 def torch(name, location, facing, wood, iron, energy=120.0, seed=0):
-    """A wall torch: a tilted wooden handle in an iron bracket, and an LDRM point light at its head."""
+    """A wall torch: a tilted wooden handle in an iron bracket, and an LDRM point light in the flame on its top."""
     tilt = math.radians(25)
     yaw = math.atan2(facing[1], facing[0])
     x, y, z = location
-    handle = cylinder(f"{name} Handle", 0.03, 0.45, (x, y, z), wood, rotation=(0, tilt, yaw))
-    handle.rotation_mode = "ZYX"
+    length = 0.45
+    handle = cylinder(f"{name} Handle", 0.03, length, (x, y, z), wood, rotation=(0, tilt, yaw))
+    handle.rotation_mode = "XYZ"  # tilt about Y first, then turn about Z to face
     handle.rotation_euler = (0, tilt, yaw)
     cylinder(f"{name} Bracket", 0.045, 0.06, (x - 0.06 * facing[0], y - 0.06 * facing[1], z - 0.05), iron)
-    head = (x + 0.1 * facing[0], y + 0.1 * facing[1], z + 0.28)
+    # the handle's top end: half its length along its axis, tilted toward the room
+    reach, rise = 0.5 * length * math.sin(tilt), 0.5 * length * math.cos(tilt)
+    top = (x + reach * facing[0], y + reach * facing[1], z + rise)
+    head = (top[0], top[1], top[2] + TORCH_LIGHT_ABOVE)
     light = bpy.data.lights.new(name, "POINT")
     light.energy = energy
     light.color = (1.0, 1.0, 1.0)
@@ -145,6 +156,7 @@ def torch(name, location, facing, wood, iron, energy=120.0, seed=0):
     f.seed = seed
     f.width, f.height = 64, 128
     f.world_height = 0.35
+    f.offset = -(TORCH_LIGHT_ABOVE + FLAME_SINK)   # the flame's base on the handle's top
     f.couple_intensity = True
     return obj
 
@@ -243,15 +255,23 @@ def make_candle_table(path):
     for i, (x, y) in enumerate(((-0.55, 0.25), (0.55, 0.25), (-0.55, 0.95), (0.55, 0.95))):
         box(f"Table Leg {i}", (0.06, 0.06, top - 0.05), (x, y, (top - 0.05) / 2), wood)
     cylinder("Candle Holder", 0.05, 0.02, (0, 0.6, top + 0.01), brass, vertices=32)
-    cylinder("Candle", 0.022, 0.16, (0, 0.6, top + 0.1), wax, vertices=24)
+    cylinder("Candle Wax", 0.022, 0.16, (0, 0.6, top + 0.1), wax, vertices=24)
+    wick = plain_material("Wick", (0.02, 0.015, 0.01), 0.9)
+    wick_top = top + 0.18 + 0.012
+    cylinder("Candle Wick", 0.0015, 0.012, (0, 0.6, wick_top - 0.006), wick, vertices=8)
     cylinder("Bottle", 0.04, 0.3, (0.3, 0.8, top + 0.15), glass, vertices=24)
     box("Book", (0.22, 0.3, 0.05), (-0.3, 0.5, top + 0.025), paper, rotation=(0, 0, 0.35))
     cylinder("Cup", 0.035, 0.08, (0.2, 0.35, top + 0.04), brass, vertices=24)
-    preset_light("Candle", (0, 0.6, top + 0.2), "candle", seed=1)
+    candle = preset_light("Candle", (0, 0.6, wick_top + 0.015), "candle", seed=1)
+    candle.data.ldrm_flame.offset = -0.015 - 0.002   # the flame's base on the wick's top
     camera(scene, (0.0, -1.1, 1.2), (72, 0, 0), 28.0)
     bpy.context.view_layer.objects.active = scene.objects["Candle"]
     bpy.ops.wm.save_as_mainfile(filepath=path, compress=True)
     print(f"wrote {path}")
+
+
+LOG_CENTRE, LOG_RADIUS = 0.12, 0.05
+LOG_TOP = LOG_CENTRE + LOG_RADIUS   # where the campfire's logs cross, on the fire's axis
 
 
 def make_campfire(path):
@@ -274,8 +294,9 @@ def make_campfire(path):
         st.data.materials.append(rock)
     for i in range(4):
         a = math.pi * i / 4
-        log = cylinder(f"Log {i}", 0.05, 0.8, (0, 0, 0.12), charred, rotation=(0, math.radians(70), a), vertices=12)
-        log.rotation_mode = "ZYX"
+        log = cylinder(f"Log {i}", LOG_RADIUS, 0.8, (0, 0, LOG_CENTRE), charred, rotation=(0, math.radians(70), a),
+                       vertices=12)
+        log.rotation_mode = "XYZ"  # tilt about Y first, then turn about Z to face
         log.rotation_euler = (0, math.radians(70), a)
     for i, (x, y, r) in enumerate(((-2.5, 3.0, 0.2), (2.8, 3.8, 0.25), (4.5, 1.0, 0.18), (-4.0, 0.5, 0.22))):
         cylinder(f"Tree {i}", r, 6.0, (x, y, 3.0), bark, vertices=16)
@@ -288,7 +309,9 @@ def make_campfire(path):
     # Three lights in the fire, each flickering on its own (different seeds), sharing the fire's power; one
     # carries the flame fan.
     for i, (x, y, z) in enumerate(((0.0, 0.0, 0.4), (0.18, -0.1, 0.3), (-0.15, 0.12, 0.32))):
-        preset_light(f"Fire {i}", (x, y, z), "campfire", seed=10 + i, energy=320.0, flame=(i == 0))
+        fire = preset_light(f"Fire {i}", (x, y, z), "campfire", seed=10 + i, energy=320.0, flame=(i == 0))
+        if i == 0:
+            fire.data.ldrm_flame.offset = LOG_TOP - z   # the flame's base where the logs cross
     camera(scene, (0.3, -4.2, 1.5), (78, 0, 4), 24.0)
     bpy.context.view_layer.objects.active = scene.objects["Fire 0"]
     bpy.ops.wm.save_as_mainfile(filepath=path, compress=True)

@@ -23,6 +23,7 @@ def _scene(tmp_path, distance, frames=(1, 1)):
     obj = bh.add_point_light("Torch", location=(0.0, 0.0, 0.0))
     s = obj.data.ldrm_flame
     s.width, s.height = DESIGN
+    s.design_width, s.design_height = DESIGN  # lengths given at the sprite's own size
     s.world_height, s.offset = 0.4, 0.0
     s.directory = str(tmp_path / "flame")
     z0 = -s.source_y * s.world_height
@@ -165,6 +166,7 @@ def test_the_rendered_flame_is_as_tall_as_auto_size_measured(ldrm, tmp_path):
 
     scene, obj, cam = _scene(tmp_path, distance=0.75)   # 94.8 px on screen
     obj.data.ldrm_flame.planes = 1
+    obj.data.ldrm_flame.occlusion = 1.0  # the film's alpha shows the sprite's coverage
     scene.cycles.samples, scene.cycles.filter_width = 4, 0.01
     scene.render.film_transparent = True
     assert bpy.ops.ldrm.bake_flame() == {"FINISHED"}

@@ -35,11 +35,16 @@ SHADOW_CONTROL_MIN = 0.02        # with Cast Shadow on, the floor must darken by
 
 def _scene(tmp_path, planes=3, location=(0.0, 0.0, 0.0), **flame):
     flame.setdefault("occlusion", 1.0)  # the film's alpha shows the sprite's coverage
+    # Listing 1's smooth flame, no edge fade: the exact checks compare texels with pixels, and steep tongues
+    # would measure the 0.01 px filter instead of the material
+    flame.setdefault("sway", 0.0)
+    flame.setdefault("edge_fade", 0.0)
     scene = bpy.context.scene
     scene.frame_start, scene.frame_end = FRAMES
     obj = bh.add_point_light("Torch", energy=100.0, location=location)
     s = obj.data.ldrm_flame
     s.width, s.height = SPRITE
+    s.design_width, s.design_height = SPRITE  # lengths given at the sprite's own size
     s.planes = planes
     s.directory = str(tmp_path / "flame")
     for k, v in flame.items():

@@ -1,0 +1,83 @@
+"""Where the flame sits (issue 12): on what it burns from, still while its light dances.
+
+* The dancing shadows move the light (keys on its delta location); the flame stays at the light's rest
+  position, on its fuel (``operators/flame_data.hold_at_rest``).
+* In the sample scenes the flame's base (its heat source: the light plus the fan's Base Offset) is on the torch
+  handle's top, on the candle's wick and on the logs, within BASE_TOL.
+"""
+
+import os
+
+import bpy
+import numpy as np
+import pytest
+
+import blender_helpers as bh
+
+REST_TOL = 1e-5      # m: the fan's world position over the frames (float32 keys)
+BASE_TOL = 0.015     # m: the flame's base against the top of what it burns from
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def test_the_flame_stays_on_its_fuel_while_the_light_dances(ldrm, tmp_path):
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 1, 6
+    bh.save_blend(tmp_path / "torch.blend")
+    scene.cursor.location = (0.5, -0.3, 1.2)
+    assert bpy.ops.ldrm.add_torch(eevee=False) == {"FINISHED"}
+    torch = bpy.context.view_layer.objects.active
+    planes = ldrm.operators.flame.fan_planes(torch)
+    assert planes
+    light_at, fan_at = [], []
+    for f in range(1, 7):
+        scene.frame_set(f)
+        light_at.append(np.array(torch.matrix_world.translation))
+        fan_at.append([np.array(p.matrix_world.translation) for p in planes])
+    light_at, fan_at = np.array(light_at), np.array(fan_at)
+    moved = np.ptp(light_at, axis=0).max()
+    still = np.abs(fan_at - np.array(torch.location)).max()
+    print(f"the light dances by up to {1000 * moved:.1f} mm; the fan stays within {1000 * still:.4f} mm of the "
+          f"rest position")
+    assert moved > 1e-3                     # the dancing shadows are on
+    assert still < REST_TOL
+    # Switching the dancing shadows off and re-baking removes the fan's counter-motion with them.
+    torch.data.ldrm.jitter_amplitude = 0.0
+    ldrm.operators.jitter.apply_jitter(torch, scene)
+    assert bpy.ops.ldrm.bake_flame() == {"FINISHED"}
+    assert all(ldrm.compat.find_fcurve(p, "delta_location", 0) is None for p in planes)
+    assert all(tuple(p.delta_location) == (0.0, 0.0, 0.0) for p in planes)
+
+
+def _base(obj):
+    """World position of the flame's heat source: the light's rest position plus the Base Offset."""
+    return np.array(obj.location) + np.array((0.0, 0.0, obj.data.ldrm_flame.offset))
+
+
+def _top(obj):
+    """World position of the top end of a cylinder along its local Z."""
+    me = obj.data
+    z = max(v.co.z for v in me.vertices)
+    from mathutils import Vector
+
+    return np.array(obj.matrix_world @ Vector((0.0, 0.0, z)))
+
+
+@pytest.mark.parametrize("blend,light,fuel", [("torch_corridor.blend", "Torch", "Torch Handle"),
+                                              ("torch_corridor.blend", "Torch Far", "Torch Far Handle"),
+                                              ("candle_table.blend", "Candle", "Candle Wick"),
+                                              ("campfire.blend", "Fire 0", "Log 0")])
+def test_the_samples_flames_sit_on_what_they_burn_from(ldrm, blend, light, fuel):
+    bpy.ops.wm.open_mainfile(filepath=os.path.join(ROOT, "sample_blends", blend))
+    obj, fuel_obj = bpy.data.objects[light], bpy.data.objects[fuel]
+    base = _base(obj)
+    if fuel.startswith("Log"):
+        # the logs lie crossed through the fire's axis: it burns on their top there
+        radius = max(abs(v.co.x) for v in fuel_obj.data.vertices)
+        top = np.array((obj.location.x, obj.location.y, fuel_obj.matrix_world.translation.z + radius))
+    else:
+        top = _top(fuel_obj)
+    gap = base - top
+    print(f"{blend} {light}: flame base {np.round(base, 3)}, top of {fuel} {np.round(top, 3)}: "
+          f"gap {1000 * np.linalg.norm(gap):.1f} mm")
+    assert np.linalg.norm(gap) < BASE_TOL
+    assert bpy.data.version[:2] == (4, 5)   # saved by the oldest supported line: no "newer Blender" warning
