@@ -234,7 +234,10 @@ def blackbody_xyz(temperature: ArrayLike) -> NDArray[np.float64]:
             tt = flat[start:start + _CHUNK]
             x = C2 / (lam * tt)
             ratio = pow5 * np.exp(-(C2 / tt) * inv_diff) * (np.expm1(-x[:, -1:]) / np.expm1(-x))
-            xyz[start:start + _CHUNK] = ratio @ cmf
+            # A sum per colour-matching function instead of ``ratio @ cmf``: BLAS may pick another kernel (and
+            # round differently) for another block length or alignment; the same temperatures give the same bytes.
+            for k in range(3):
+                xyz[start:start + _CHUNK, k] = (ratio * cmf[:, k]).sum(axis=1)
         xyz /= xyz[:, 1:2]  # a tiny Z at a few kelvin may underflow to 0: that is its value
     return xyz.reshape(t.shape + (3,))
 
@@ -262,7 +265,7 @@ def _lab_f(t: NDArray) -> NDArray:
 
 
 def _lab_f_inv(f: NDArray) -> NDArray:
-    return np.where(f > _LAB_EPS, f ** 3, 3.0 * _LAB_EPS ** 2 * (f - 4.0 / 29.0))
+    return np.where(f > _LAB_EPS, f * f * f, 3.0 * _LAB_EPS ** 2 * (f - 4.0 / 29.0))
 
 
 def _mat3(m: NDArray, v: NDArray) -> NDArray:
@@ -291,8 +294,10 @@ def delta_e_2000(lab1: ArrayLike, lab2: ArrayLike) -> NDArray[np.float64]:
     >>> round(float(delta_e_2000([50.0, 2.6772, -79.7751], [50.0, 0.0, -82.7485])), 4)  # their pair 1
     2.0425
     """
-    l1, a1, b1 = np.moveaxis(np.asarray(lab1, dtype=np.float64), -1, 0)
-    l2, a2, b2 = np.moveaxis(np.asarray(lab2, dtype=np.float64), -1, 0)
+    # Contiguous copies of the components: numpy may evaluate a transcendental function of a strided view with
+    # another loop than of a contiguous array, which can differ in the last bit (seen with arctan2, numpy 1.26).
+    l1, a1, b1 = (c.copy() for c in np.moveaxis(np.asarray(lab1, dtype=np.float64), -1, 0))
+    l2, a2, b2 = (c.copy() for c in np.moveaxis(np.asarray(lab2, dtype=np.float64), -1, 0))
     c_bar7 = ((np.hypot(a1, b1) + np.hypot(a2, b2)) / 2.0) ** 7
     g = 0.5 * (1.0 - np.sqrt(c_bar7 / (c_bar7 + 25.0 ** 7)))
     a1p, a2p = a1 * (1.0 + g), a2 * (1.0 + g)
@@ -421,16 +426,18 @@ def blackbody_rec709(temperature: ArrayLike, gamut: str = "hue") -> NDArray[np.f
     """
     _check_gamut(gamut)
     xyz = blackbody_xyz(temperature)
-    rgb = _mat3(XYZ_TO_REC709, xyz)
-    if gamut == "clip":
-        rgb -= np.minimum(rgb.min(axis=-1, keepdims=True), 0.0)
-    elif gamut == "hue":
-        out = (rgb < 0.0).any(axis=-1)
-        if out.any():
-            # Mapped at the luminance the table has (the luma weights, not XYZ's Y row, differ by < 5e-5).
-            exact = rgb[out] / _luminance(rgb[out])
-            rgb[out] = _hue_map(_mat3(REC709_TO_XYZ, exact), exact)
-    rgb /= _luminance(rgb)
+    # Below a few kelvin Z is ~1e-300: products that underflow to 0 or a subnormal have that value.
+    with np.errstate(under="ignore"):
+        rgb = _mat3(XYZ_TO_REC709, xyz)
+        if gamut == "clip":
+            rgb -= np.minimum(rgb.min(axis=-1, keepdims=True), 0.0)
+        elif gamut == "hue":
+            out = (rgb < 0.0).any(axis=-1)
+            if out.any():
+                # Mapped at the luminance the table has (the luma weights, not XYZ's Y row, differ by < 5e-5).
+                exact = rgb[out] / _luminance(rgb[out])
+                rgb[out] = _hue_map(_mat3(REC709_TO_XYZ, exact), exact)
+        rgb /= _luminance(rgb)
     return rgb
 
 

@@ -2,7 +2,10 @@
 
 "Perlin noise is used once again to compute a time-varying offset which we add to the original position of the
 light." Each axis samples the 4D noise along its own line in time, far from the others, so the three offsets are
-independent; the result is a smooth wander of at most about ``amplitude`` (the noise stays within [-1.1, 1.1]).
+independent. The fBm is divided by its bound :data:`~.perlin.NOISE4_BOUND` (1.5366; the noise's own maximum over
+a lattice cell, see the perlin module), so each axis's offset never exceeds ``amplitude``: a smooth wander whose
+typical excursion (one standard deviation) is about 0.14 of it (measured over 1e5 frames). (Up to version 0.1.0 the fBm was used as is,
+on the belief that it stays within +-1.1; it reaches at least 1.25, so offsets could exceed the amplitude.)
 """
 
 from __future__ import annotations
@@ -11,7 +14,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import validate
-from .perlin import ImprovedNoise
+from .perlin import NOISE4_BOUND, ImprovedNoise
 
 __all__ = ["shadow_offsets"]
 
@@ -20,7 +23,8 @@ _OCTAVES = 2
 
 
 def shadow_offsets(frames: ArrayLike, fps: float, amplitude: float, speed: float, seed: int = 0) -> NDArray:
-    """Offsets (len(frames), 3) in the light's units (float64) for Blender frame numbers ``frames``.
+    """Offsets (len(frames), 3) in the light's units (float64) for Blender frame numbers ``frames``, each
+    within [-amplitude, amplitude].
 
     >>> shadow_offsets([1, 2], 24.0, 0.0, 2.0).tolist()
     [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
@@ -37,4 +41,4 @@ def shadow_offsets(frames: ArrayLike, fps: float, amplitude: float, speed: float
     out = np.empty(f.shape + (3,), dtype=np.float64)
     for axis, (x, y, z) in enumerate(_AXIS_POINTS):
         out[..., axis] = noise.fbm4(x, y, z, w, octaves=_OCTAVES)
-    return amplitude * out
+    return (amplitude / NOISE4_BOUND) * out

@@ -10,8 +10,10 @@ module is the unsimplified one, in lattice units (dx = dt = 1, c_s^2 = 1/3), flo
 - Buoyancy: Boussinesq, F = g beta (T - T_0) e_y with T_0 = 0 (ambient) and rho_0 = 1, applied with Guo, Zheng &
   Shi (2002) forcing written in moment space; the velocity is u = j + F / 2.
 - Temperature: D2Q5 BGK advection-diffusion, equilibrium w_i T (1 + 3 c_i . u), diffusivity
-  kappa = (tau_T - 1/2) / 3, plus Newtonian cooling dT/dt = -k T. Heat sources are added by the caller
-  (:meth:`LbmSolver.relax_temperature`).
+  kappa = (tau_T - 1/2) / 3, plus Newtonian cooling: each step multiplies the (clipped) temperature by 1 - k, so
+  a still, uniform gas has T_t = (1 - k)^t T_0, the discrete form of dT/dt = -k T. It falls slightly faster than
+  exp(-k t), by a factor exp(-t k^2 / 2) to first order: 0.5 % after 100 steps at k = 0.01 (0.005 % at the
+  flame's default k = 0.001). Heat sources are added by the caller (:meth:`LbmSolver.relax_temperature`).
 
 Why MRT + Smagorinsky (the stabilisation the flame needs): near tau = 1/2 the BGK collision over-relaxes every
 non-conserved moment at a rate close to 2, so the energy and ghost modes, which carry no physics, ring and grow.
@@ -32,8 +34,12 @@ and rejected: they feed the flame's own heat back to it, which piles up and make
 Two open sides at the same pressure also let a uniform cross wind grow from round-off (nothing resists it), so
 the sponge damps the horizontal momentum toward still air, j_x -> (1 - sigma) j_x (Rayleigh damping); the
 vertical momentum is left free, so hot gas still leaves through the top.
-``"closed"``: bounce-back on all four sides; mass is then conserved to round-off. ``"channel"``: periodic sides,
-walls at the bottom and top (for validation: shear-wave decay measures the viscosity).
+``"closed"``: bounce-back on all four sides; mass is then conserved to round-off. For validation against flows
+with known solutions (tests/engine/test_lbm.py): ``"channel"``, periodic sides and walls at the bottom and top
+(shear-wave decay measures the viscosity); ``"periodic"``, periodic on all four sides (Taylor-Green vortex decay);
+``"vertical_channel"``, walls on the left and right and periodic bottom and top, where ``body_force`` (a uniform
+acceleration along +y, added to the buoyancy) drives Poiseuille flow. Both converge at second order in the grid
+spacing (measured in the tests).
 
 Stable region (checked): tau >= TAU_MIN, tau_T >= 1/2 + 3 KAPPA_MIN, and the buoyant free-fall speed
 ``sqrt(2 g beta ny)`` (an upper bound of |u| for T <= 1) below U_MAX, so |u| stays below Mach 0.35 where the
@@ -73,7 +79,7 @@ from . import validate
 from .errors import ParameterError
 
 __all__ = ["CX", "CY", "WEIGHTS", "M_MOMENTS", "TAU_MIN", "KAPPA_MIN", "U_MAX", "U_HARD", "MAX_BYTES",
-           "BYTES_PER_CELL", "LbmSolver", "buoyancy_for_speed"]
+           "BYTES_PER_CELL", "BOUNDARIES", "LbmSolver", "buoyancy_for_speed", "exact_sum_float32"]
 
 # D2Q9 in Lallemand & Luo's order: rest, E, N, W, S, NE, NW, SW, SE.
 CX = np.array([0, 1, 0, -1, 0, 1, -1, -1, 1])
@@ -112,6 +118,8 @@ S_E, S_EPS, S_Q = 1.64, 1.54, 1.9
 TAU_SPONGE = 1.0
 #: Rayleigh damping rate of u_x per step at the open boundaries (ramped like the sponge viscosity).
 SIGMA_SPONGE = 0.05
+#: The boundary modes of :class:`LbmSolver` (see the module docstring).
+BOUNDARIES = ("open", "closed", "channel", "periodic", "vertical_channel")
 #: Memory limit for one solver, bytes.
 MAX_BYTES = 1536 * 2 ** 20
 #: float32 values held per padded cell: 2 x 9 populations, 10 moment rows, 9 post-collision rows,
@@ -120,10 +128,29 @@ MAX_BYTES = 1536 * 2 ** 20
 BYTES_PER_CELL = 4 * (18 + 10 + 9 + 18 + 5 + 6 + 4)
 
 
+def exact_sum_float32(weights: NDArray, total: float = 1.0) -> NDArray[np.float32]:
+    """``weights * total`` in float32 with the entries summing to float32(total) exactly.
+
+    Rounded one by one, the D2Q5 weights 1/3, 1/6, 1/6, 1/6, 1/6 sum to 1 + 2.98e-8 in float32: every collision
+    and every heat source then multiplied the heat by that much (+3e-8 of the heat per step, +5.9e-4 after 20,000
+    steps). Here the moving weights are rounded and the rest weight takes up the difference, which is exact in
+    float32 (a few ulp of the largest weight; checked)."""
+    w = np.asarray(weights, dtype=np.float64) * float(total)
+    out = w.astype(np.float32)
+    target = float(np.float32(total))
+    out[0] = np.float32(target - float(out[1:].astype(np.float64).sum()))
+    if float(out.astype(np.float64).sum()) != target:
+        raise AssertionError(f"float32 weights {out} do not sum to {target} exactly")
+    return out
+
+
 def buoyancy_for_speed(speed: float, height: int) -> float:
     """g beta (cells/step^2 per unit temperature) whose free-fall speed over ``height`` cells, sqrt(2 g beta
     height) for T = 1, is ``speed`` (cells/step)."""
     return float(speed) ** 2 / (2.0 * float(height))
+
+
+_W5_F32 = exact_sum_float32(WEIGHTS5)  # heat sources add exactly what they say
 
 
 def padded_length(n: int) -> int:
@@ -176,8 +203,11 @@ class LbmSolver:
     diffusivity : float
         Temperature diffusivity kappa >= KAPPA_MIN, cells^2/step.
     cooling : float
-        Newtonian cooling rate k in [0, 0.5] per step.
-    boundary : {"open", "closed", "channel"}
+        Newtonian cooling k in [0, 0.5] per step: T -> (1 - k) T each step (discrete; see the module docstring).
+    boundary : {"open", "closed", "channel", "periodic", "vertical_channel"}
+        See the module docstring; the flame uses "open".
+    body_force : float
+        Uniform acceleration along +y in cells/step^2, added to the buoyancy g beta T (0 for the flame).
     sponge : int
         Cells next to the open top and sides where the viscosity ramps up to that of TAU_SPONGE.
     check_every : int
@@ -194,7 +224,7 @@ class LbmSolver:
 
     def __init__(self, nx: int, ny: int, *, tau: float = 0.52, smagorinsky: float = 0.1, buoyancy: float = 0.0,
                  diffusivity: float = 0.005, cooling: float = 0.0, boundary: str = "open", sponge: int = 0,
-                 check_every: int = 32):
+                 check_every: int = 32, body_force: float = 0.0):
         self.nx = validate.integer("nx", nx, 4, 16384)
         self.ny = validate.integer("ny", ny, 4, 16384)
         self.tau = validate.finite("tau", tau, None, 1e3)
@@ -208,9 +238,10 @@ class LbmSolver:
             raise ParameterError(f"the temperature diffusivity must be >= {KAPPA_MIN:g} cells^2/step for a "
                                  f"stable D2Q5 lattice, got {self.diffusivity:g}; raise it")
         self.cooling = validate.finite("cooling", cooling, 0.0, 0.5)
-        if boundary not in ("open", "closed", "channel"):
-            raise ParameterError(f"boundary must be 'open', 'closed' or 'channel', got {boundary!r}")
+        if boundary not in BOUNDARIES:
+            raise ParameterError(f"boundary must be one of {', '.join(map(repr, BOUNDARIES))}, got {boundary!r}")
         self.boundary = boundary
+        self.body_force = validate.finite("body_force", body_force, -0.01, 0.01)
         self.sponge = validate.integer("sponge", sponge, 0, min(self.ny, self.nx) // 2)
         self.check_every = validate.integer("check_every", check_every, 1, 10 ** 6)
         u_ff = math.sqrt(2.0 * self.buoyancy * self.ny)
@@ -267,11 +298,13 @@ class LbmSolver:
         om = 1.0 / (0.5 + 3.0 * self.diffusivity)
         cg = np.zeros((5, 9))
         cg[:, :5] = np.eye(5) * (1 - om)
-        cg[:, 5] = -WEIGHTS5 * (1 - om)
-        cg[:, 6] = WEIGHTS5 * (1 - self.cooling)
         cg[:, 7] = 3 * om * WEIGHTS5 * CX5
         cg[:, 8] = 3 * om * WEIGHTS5 * CY5
         self._cg = cg.astype(np.float32)
+        # The heat is sum_i g_i*: columns 5 and 6 must sum to exactly -(1 - w) and (1 - k) as float32, or every
+        # step scales the heat by their rounding (see exact_sum_float32).
+        self._cg[:, 5] = -exact_sum_float32(WEIGHTS5, np.float32(1 - om))
+        self._cg[:, 6] = exact_sum_float32(WEIGHTS5, 1 - self.cooling)
         self.omega_t = om
 
     def _allocate(self) -> None:
@@ -367,7 +400,7 @@ class LbmSolver:
         t = blk.sum(axis=0, dtype=np.float32)
         dt = np.float32(target) - t
         dt *= np.clip(rate, 0.0, 1.0).astype(np.float32)
-        blk += WEIGHTS5.astype(np.float32)[:, None, None] * dt
+        blk += _W5_F32[:, None, None] * dt
 
     # ------------------------------------------------------------------ the step
     def step(self, n: int = 1) -> None:
@@ -395,6 +428,8 @@ class LbmSolver:
         np.matmul(self._mp, h, out=x[:8])
         e_r, eps_r, qx_r, qy_r, jx, jy, pxx_r, pxy_r, fy, damp = x
         mul(temp, np.float32(self.buoyancy), out=fy)            # Boussinesq F_y = g beta T
+        if self.body_force:
+            fy += np.float32(self.body_force)                   # (+ a uniform body force, for validation)
         mul(fy, np.float32(0.5), out=t1)
         add(jy, t1, out=jyp)                                    # u_y = j_y + F_y / 2 (incompressible, rho_0 = 1)
         qy_r += t1                                              # q_y + rho_0 u_y
@@ -466,6 +501,33 @@ class LbmSolver:
         f[8, ny, 1:nx + 1] = f[6, ny + 1, 0:nx]
         g[4, ny, 1:nx + 1] = g[2, ny + 1, 1:nx + 1]
 
+    def _side_walls(self, f: NDArray, g: NDArray) -> None:
+        # Halfway bounce-back: a population that left toward a wall returns reversed to its cell.
+        nx, ny = self.nx, self.ny
+        f[1, 1:ny + 1, 1] = f[3, 1:ny + 1, 0]
+        f[5, 1:ny + 1, 1] = f[7, 0:ny, 0]
+        f[8, 1:ny + 1, 1] = f[6, 2:ny + 2, 0]
+        f[3, 1:ny + 1, nx] = f[1, 1:ny + 1, nx + 1]
+        f[6, 1:ny + 1, nx] = f[8, 0:ny, nx + 1]
+        f[7, 1:ny + 1, nx] = f[5, 2:ny + 2, nx + 1]
+        g[1, 1:ny + 1, 1] = g[3, 1:ny + 1, 0]
+        g[3, 1:ny + 1, nx] = g[1, 1:ny + 1, nx + 1]
+
+    def _periodic_x(self, f: NDArray, g: NDArray) -> None:
+        # What streamed into a ghost column re-enters on the other side (every row, ghost rows included).
+        nx = self.nx
+        f[[1, 5, 8], :, 1] = f[[1, 5, 8], :, nx + 1]
+        f[[3, 6, 7], :, nx] = f[[3, 6, 7], :, 0]
+        g[1, :, 1] = g[1, :, nx + 1]
+        g[3, :, nx] = g[3, :, 0]
+
+    def _periodic_y(self, f: NDArray, g: NDArray) -> None:
+        ny = self.ny
+        f[[2, 5, 6], 1, :] = f[[2, 5, 6], ny + 1, :]
+        f[[4, 7, 8], ny, :] = f[[4, 7, 8], 0, :]
+        g[2, 1, :] = g[2, ny + 1, :]
+        g[4, ny, :] = g[4, 0, :]
+
     def _boundaries(self, f: NDArray, g: NDArray) -> None:
         nx, ny = self.nx, self.ny
         if self.boundary == "open":
@@ -493,23 +555,19 @@ class LbmSolver:
             g[3, 1:ny + 1, nx] = g[3, 1:ny + 1, nx - 1]
             g[4, ny, 1:nx + 1] = g[4, ny - 1, 1:nx + 1]
         elif self.boundary == "channel":
-            # Periodic sides: what streamed into a ghost column re-enters on the other side.
-            f[[1, 5, 8], :, 1] = f[[1, 5, 8], :, nx + 1]
-            f[[3, 6, 7], :, nx] = f[[3, 6, 7], :, 0]
-            g[1, :, 1] = g[1, :, nx + 1]
-            g[3, :, nx] = g[3, :, 0]
+            self._periodic_x(f, g)
             self._top_wall(f, g)
             self._bottom(f, g)
+        elif self.boundary == "periodic":
+            # x first over every row, ghost rows included, then y over every column: a diagonal population that
+            # left through a corner reaches the opposite corner in two wraps.
+            self._periodic_x(f, g)
+            self._periodic_y(f, g)
+        elif self.boundary == "vertical_channel":
+            self._periodic_y(f, g)  # first: the side walls then overwrite what the wrap brought from the ghosts
+            self._side_walls(f, g)
         else:
-            # Halfway bounce-back: a population that left toward a wall returns reversed to its cell.
-            f[1, 1:ny + 1, 1] = f[3, 1:ny + 1, 0]
-            f[5, 1:ny + 1, 1] = f[7, 0:ny, 0]
-            f[8, 1:ny + 1, 1] = f[6, 2:ny + 2, 0]
-            f[3, 1:ny + 1, nx] = f[1, 1:ny + 1, nx + 1]
-            f[6, 1:ny + 1, nx] = f[8, 0:ny, nx + 1]
-            f[7, 1:ny + 1, nx] = f[5, 2:ny + 2, nx + 1]
-            g[1, 1:ny + 1, 1] = g[3, 1:ny + 1, 0]
-            g[3, 1:ny + 1, nx] = g[1, 1:ny + 1, nx + 1]
+            self._side_walls(f, g)
             self._top_wall(f, g)
             self._bottom(f, g)
         # Ghost cells (and the alignment padding after the last row) back to rest, h = 0 and T = 0: they are

@@ -14,6 +14,16 @@ References
 Determinism: randomness comes only from ``seed``; the permutation is shuffled by a splitmix64-driven Fisher-Yates
 written here in integer arithmetic, so the same seed gives the same table (and the same bytes) with any numpy.
 
+Range: a single octave is a blend of the 2^n corner terms g_c . (p - c) with weights w_c(p) that sum to 1, so
+|noise| <= max over p in the cell of sum_c w_c(p) max_g g . (p - c), whatever the hash: for gradients with one zero
+component and the others +-1 (both tables here), max_g g . d = |d|_1 - min_i |d_i|. Maximised numerically (L-BFGS-B
+from 300 starts; the maximiser is not the cell centre, where the sum is 1 in 3D and 1.5 in 4D) this gives
+:data:`NOISE3_BOUND` = 1.0364 (1.036354 at p = (0.4815, 0.5, 0.6447) and its mirror images) and
+:data:`NOISE4_BOUND` = 1.5366 (1.536582 at p = (0.4816, 0.5, 0.3564, 0.4919) and its images), rounded up. The
+bound needs all 2^n corners to hold their best gradient at once; a search of the real 4D noise (2e7 points over
+5 seeds, the 200 largest refined by L-BFGS-B) found 1.255 (seed 0 near (-294.49, -6195.53, -5054.89, 5417.65)),
+so the often quoted +-1.1 does not hold for 4D. An fBm with weights summing to 1 keeps the same bound.
+
 Precision: lattice coordinates are split into an int64 cell and a fraction in float64 before anything else, so a
 time of 1e6 s keeps full sub-frame detail whatever dtype the fractions are then evaluated in. ``noise3`` has
 Perlin's period of 256 (it is the reference); ``noise4`` folds every byte of the 32-bit cell index through the
@@ -28,7 +38,13 @@ from numpy.typing import ArrayLike, NDArray
 
 from .errors import ParameterError
 
-__all__ = ["PERLIN_PERMUTATION", "permutation", "fade", "ImprovedNoise", "TimeSlicedFbm4", "fbm_weights"]
+__all__ = ["PERLIN_PERMUTATION", "NOISE3_BOUND", "NOISE4_BOUND", "permutation", "fade", "splitmix64",
+           "ImprovedNoise", "TimeSlicedFbm4", "fbm_weights"]
+
+#: |noise3| and |noise4| never exceed these (see the module docstring: the maximum over a cell of the best-case
+#: blend of corner terms, rounded up in the 4th decimal).
+NOISE3_BOUND = 1.0364
+NOISE4_BOUND = 1.5366
 
 # Ken Perlin's permutation from the reference ImprovedNoise.java.
 PERLIN_PERMUTATION: tuple[int, ...] = (
@@ -62,13 +78,35 @@ _MASK64 = (1 << 64) - 1
 CORNER_CACHE_BYTES = 512 * 2 ** 20
 
 
-def _splitmix64(state: int) -> tuple[int, int]:
-    """One step of splitmix64 (Steele, Lea, Flood 2014): returns (new state, 64-bit output)."""
-    state = (state + 0x9E3779B97F4A7C15) & _MASK64
-    z = state
-    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & _MASK64
-    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & _MASK64
-    return state, z ^ (z >> 31)
+_GOLDEN64 = 0x9E3779B97F4A7C15
+
+
+def splitmix64(state):
+    """splitmix64 (Steele, Lea, Flood 2014): the 64-bit output for generator state ``state`` (the state then
+    advances by 0x9E3779B97F4A7C15), in exact integer arithmetic.
+
+    ``state`` is a Python int (returns an int) or a numpy integer or array (taken as uint64; returns uint64, the
+    products wrapping modulo 2^64, as intended). The engine's one definition: the permutation shuffle here and the flame's hashed random
+    numbers both use it.
+
+    >>> hex(splitmix64(0))  # the reference implementation's first output from seed 0
+    '0xe220a8397b1dcdaf'
+    >>> int(splitmix64(np.array([0], dtype=np.uint64))[0]) == splitmix64(0)
+    True
+    """
+    if isinstance(state, int):
+        z = (state + _GOLDEN64) & _MASK64
+        z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & _MASK64
+        z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & _MASK64
+        return z ^ (z >> 31)
+    with np.errstate(over="ignore"):
+        z = np.asarray(state, dtype=np.uint64) + np.uint64(_GOLDEN64)
+        z ^= z >> np.uint64(30)
+        z *= np.uint64(0xBF58476D1CE4E5B9)
+        z ^= z >> np.uint64(27)
+        z *= np.uint64(0x94D049BB133111EB)
+        z ^= z >> np.uint64(31)
+    return z
 
 
 def permutation(seed: int | None = None) -> NDArray[np.int32]:
@@ -88,7 +126,8 @@ def permutation(seed: int | None = None) -> NDArray[np.int32]:
         state = int(seed) & _MASK64
         p = list(range(256))
         for i in range(255, 0, -1):
-            state, r = _splitmix64(state)
+            r = splitmix64(state)
+            state = (state + _GOLDEN64) & _MASK64
             j = r % (i + 1)
             p[i], p[j] = p[j], p[i]
     return np.array(p + p, dtype=np.int32)
@@ -236,7 +275,8 @@ class ImprovedNoise:
         return A, B
 
     def noise4(self, x: ArrayLike, y: ArrayLike, z: ArrayLike, w: ArrayLike, dtype=np.float64) -> NDArray:
-        """4D improved gradient noise at scattered points, roughly in [-1, 1] (measured range in the tests)."""
+        """4D improved gradient noise at scattered points, within +-NOISE4_BOUND (see the module docstring; the
+        real noise was found to reach 1.255). Values, first and second derivatives are continuous (quintic fade)."""
         x, y, z, w = np.broadcast_arrays(*(np.asarray(v, dtype=np.float64) for v in (x, y, z, w)))
         _check_finite("noise4", x, y, z, w)
         (X, fx), (Y, fy), (Z, fz), (W, fw) = (_split(v, dtype) for v in (x, y, z, w))

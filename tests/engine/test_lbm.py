@@ -8,7 +8,8 @@ import pytest
 
 from ldrm_addon import lbm
 from ldrm_addon.errors import ParameterError
-from ldrm_addon.lbm import CX, TAU_MIN, U_HARD, U_MAX, WEIGHTS, LbmSolver, buoyancy_for_speed
+from ldrm_addon.lbm import (CX, CY, TAU_MIN, U_HARD, U_MAX, WEIGHTS, WEIGHTS5, LbmSolver, buoyancy_for_speed,
+                            exact_sum_float32)
 
 # Mass in a closed box: bounce-back returns every population, the collision conserves the zeroth moment, so only
 # float32 round-off remains (measured: 3e-9 relative after 10,000 heated steps). The issue's bound:
@@ -22,6 +23,15 @@ TOL_HYDROSTATIC = 1e-3
 # by the lattice's dispersion (measured in the hard case: -0.03 and 1.29 at tau_T = 0.503): "bounded" is this
 # band around [0, 1] (images are clipped to [0, 1]).
 T_BAND = 0.5
+# Convergence order of the validation flows (Taylor-Green vortex decay, force-driven Poiseuille flow) over three
+# grids, each twice as fine: second order expected, measured 2.00 and 2.00 (and the errors themselves,
+# relative L2 of the velocity: Taylor-Green 2.1e-2, 5.2e-3, 1.3e-3 at N = 16, 32, 64; Poiseuille 1.9e-2, 4.8e-3,
+# 1.2e-3 at W = 8, 16, 32, the halfway bounce-back wall's O(dx^2) slip).
+ORDER_MIN, ORDER_MAX = 1.9, 2.1
+# Heat in a closed box without sources or cooling: conserved but for float32 round-off. Measured |change| 3.5e-7 of
+# the heat after 4,000 steps; before the D2Q5 weights summed to 1 exactly in float32 it grew by 3e-8 of the heat
+# per step (1.2e-4 after 4,000 steps, +5.9e-4 after 20,000).
+TOL_HEAT = 2e-6
 
 
 def heat_box(s: LbmSolver, rate=1.0, cx=None, w=8, h=5):
@@ -35,6 +45,17 @@ def assert_bounded(s: LbmSolver):
     assert np.isfinite(s.populations).all() and np.isfinite(t).all()
     assert float(np.hypot(ux, uy).max()) <= U_HARD
     assert -T_BAND <= float(t.min()) and float(t.max()) <= 1 + T_BAND
+
+
+def set_flow(s: LbmSolver, ux, uy, drho):
+    """Incompressible equilibrium populations of the velocity (ux, uy) and density deviation drho (ny, nx)."""
+    cu = CX[:, None, None] * ux[None] + CY[:, None, None] * uy[None]
+    u2 = ux ** 2 + uy ** 2
+    s._grid(s._h[s._p])[:, 1:-1, 1:-1] = WEIGHTS[:, None, None] * (drho[None] + 3 * cu + 4.5 * cu ** 2 - 1.5 * u2[None])
+
+
+def set_temperature(s: LbmSolver, t):
+    s._grid(s._y[s._p][:5])[:, 1:-1, 1:-1] = (WEIGHTS5[:, None, None] * t[None]).astype(np.float32)
 
 
 def shear_wave(s: LbmSolver, amplitude=0.01):
@@ -178,7 +199,8 @@ def test_instability_is_reported_not_propagated():
     ({"buoyancy": buoyancy_for_speed(U_MAX * 1.01, 64)}, "Mach 0.35.*lower the buoyancy"),
     ({"smagorinsky": -0.1}, "smagorinsky"),
     ({"cooling": 0.9}, "cooling"),
-    ({"boundary": "periodic"}, "boundary must be"),
+    ({"boundary": "wrap"}, "boundary must be"),
+    ({"body_force": 0.1}, "body_force must be <= 0.01"),
     ({"nx": 3}, "nx must be >= 4"),
     ({"ny": 0}, "ny must be >= 4"),
     ({"nx": 2.5}, "whole number"),
@@ -201,3 +223,86 @@ def test_memory_limit_is_checked_before_allocating():
 def test_buoyancy_for_speed_is_the_free_fall_bound():
     b = buoyancy_for_speed(0.1, 200)
     assert math.sqrt(2 * b * 200) == pytest.approx(0.1)
+
+
+# ---------------------------------------------------------------------------------------------- validation flows
+def taylor_green_error(n, tau=0.8, u0=0.04):
+    """Relative L2 velocity error of the Taylor-Green vortex on an n x n periodic grid after it decayed to
+    exp(-1/2), in diffusive scaling (tau fixed, speed ~ 1/n, steps ~ n^2)."""
+    s = LbmSolver(n, n, tau=tau, smagorinsky=0.0, boundary="periodic")
+    k = 2 * math.pi / n
+    y, x = np.mgrid[0:n, 0:n] + 0.5
+    u = u0 * 16 / n
+    ux, uy = -u * np.cos(k * x) * np.sin(k * y), u * np.sin(k * x) * np.cos(k * y)
+    set_flow(s, ux, uy, -0.75 * u ** 2 * (np.cos(2 * k * x) + np.cos(2 * k * y)))  # drho = p / c_s^2
+    nu = (tau - 0.5) / 3
+    steps = int(round(0.5 / (2 * nu * k * k)))
+    s.step(steps)
+    decay = math.exp(-2 * nu * k * k * steps)
+    vx, vy = s.velocity()
+    return math.sqrt(float(((vx - ux * decay) ** 2 + (vy - uy * decay) ** 2).sum()
+                           / ((ux * decay) ** 2 + (uy * decay) ** 2).sum()))
+
+
+def poiseuille_error(w, tau=1.2, u_max=0.02):
+    """Relative L2 error of the steady profile u_y(x) = F x (w - x) / (2 nu) between walls w cells apart, driven by
+    the body force F, started from the exact profile and run for 8 e-folds of its slowest mode."""
+    nu = (tau - 0.5) / 3
+    force = 8 * nu * u_max / w ** 2
+    s = LbmSolver(w, 4, tau=tau, smagorinsky=0.0, boundary="vertical_channel", body_force=force)
+    x = np.arange(w) + 0.5
+    exact = force / (2 * nu) * x * (w - x)
+    set_flow(s, np.zeros((4, w)), np.tile(exact, (4, 1)), np.zeros((4, w)))
+    s.step(int(8 * w * w / (math.pi ** 2 * nu)))
+    uy = s.velocity()[1].astype(np.float64) + force / 2  # u = j + F / 2
+    assert np.abs(uy - uy[0]).max() == 0.0  # uniform along the periodic direction
+    return math.sqrt(float(((uy[0] - exact) ** 2).sum() / (exact ** 2).sum()))
+
+
+@pytest.mark.parametrize("flow, sizes", [(taylor_green_error, (16, 32, 64)), (poiseuille_error, (8, 16, 32))])
+def test_validation_flows_converge_at_second_order(flow, sizes):
+    errors = [flow(n) for n in sizes]
+    orders = [math.log2(a / b) for a, b in zip(errors, errors[1:])]
+    assert all(ORDER_MIN <= q <= ORDER_MAX for q in orders), (errors, orders)
+    assert errors[-1] < 2e-3
+
+
+def test_periodic_box_conserves_mass_and_momentum():
+    s = LbmSolver(24, 20, tau=0.7, smagorinsky=0.1, boundary="periodic")
+    r = np.random.default_rng(3)
+    set_flow(s, 0.02 * r.standard_normal((20, 24)), 0.02 * r.standard_normal((20, 24)), np.zeros((20, 24)))
+    m0, p0 = s.mass(), [float(v.sum(dtype=np.float64)) for v in s.velocity()]
+    s.step(500)
+    assert abs(s.mass() - m0) / m0 < TOL_MASS
+    np.testing.assert_allclose([float(v.sum(dtype=np.float64)) for v in s.velocity()], p0, rtol=0, atol=1e-4)
+
+
+def test_float32_d2q5_weights_sum_to_one_exactly():
+    for total in (1.0, 1 - 0.0005, np.float32(1 - 1 / (0.5 + 3 * 0.002))):
+        w = exact_sum_float32(WEIGHTS5, total)
+        assert w.dtype == np.float32 and float(w.astype(np.float64).sum()) == float(np.float32(total))
+        np.testing.assert_allclose(w, WEIGHTS5 * float(total), rtol=1e-6)
+    assert float(WEIGHTS5.astype(np.float32).astype(np.float64).sum()) - 1 == pytest.approx(2.98e-8, rel=1e-3)
+
+
+@pytest.mark.parametrize("buoyancy", [0.0, buoyancy_for_speed(0.1, 64)])
+def test_heat_is_conserved_without_sources_or_cooling(buoyancy):
+    s = LbmSolver(32, 64, tau=0.6, smagorinsky=0.1, buoyancy=buoyancy, diffusivity=0.01, boundary="closed")
+    y, x = np.mgrid[0:64, 0:32]
+    set_temperature(s, 0.5 + 0.3 * np.sin(2 * np.pi * x / 32) * np.cos(np.pi * y / 64))  # stays inside [0, 1]
+    h0 = s.heat()
+    s.step(4000)
+    t = s.temperature()
+    assert 0.0 < float(t.min()) and float(t.max()) < 1.0  # no clipping, which would change the heat by design
+    assert abs(s.heat() - h0) / h0 < TOL_HEAT
+
+
+def test_cooling_is_discrete_geometric_decay():
+    """Uniform temperature, no flow: T_n = (1 - k)^n T_0 exactly as the step applies it (not exp(-k n))."""
+    k = 0.01
+    s = LbmSolver(8, 8, tau=0.6, cooling=k, boundary="periodic")
+    set_temperature(s, np.full((8, 8), 0.8))
+    s.step(100)
+    t = float(s.temperature().mean())
+    assert t == pytest.approx(0.8 * (1 - k) ** 100, rel=1e-5)
+    assert t / (0.8 * math.exp(-k * 100)) == pytest.approx(0.99501, abs=1e-4)  # 0.5 % below exp(-k t)

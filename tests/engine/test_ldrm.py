@@ -12,7 +12,7 @@ from ldrm_addon.errors import ParameterError
 from ldrm_addon.jitter import shadow_offsets
 from ldrm_addon.ldrm import HALF_MAX, LdrmGenerator
 from ldrm_addon.params import LdrmParams
-from ldrm_addon.perlin import ImprovedNoise, fbm_weights
+from ldrm_addon.perlin import NOISE4_BOUND, ImprovedNoise, fbm_weights
 
 # Energy preservation is one float64 division of float32 pixels: the weighted mean carries float32 round-off
 # (6e-8 relative per pixel, averaging out), measured <= 4e-8. The issue asks for 1e-5.
@@ -24,8 +24,9 @@ TOL_ENERGY = 1e-5
 TOL_FRAME = 1e-4
 # The heat alone: float32 fBm (<= 5e-6, see test_perlin) times contrast / 2 (the tanh slope), contrast <= 4.
 TOL_HEAT = 1e-5
-# The 4D noise stays within [-1.1, 1.1] (test_perlin), and so does a normalised fBm of it.
-NOISE_BOUND = 1.1
+# The 4D noise stays within +-NOISE4_BOUND = 1.5366 (perlin's analytic bound, test_perlin), and so does a
+# normalised fBm of it.
+NOISE_BOUND = NOISE4_BOUND
 # 4D noise Lipschitz constant along one axis (12.25 = max fade' 1.875 * 6 + 1, see test_perlin).
 LIPSCHITZ_AXIS = 12.25
 # Correlation of independent noise series over ~8000 lattice cells: +-0.02 (1 sigma); a shared series gives 1.
@@ -288,9 +289,10 @@ def test_jitter_zero_amplitude_is_zero():
 def test_jitter_bounded_and_uses_its_range(amplitude, speed, seed):
     off = shadow_offsets(FRAMES, 24.0, amplitude, speed, seed=seed)
     assert np.all(np.isfinite(off))
-    assert np.max(np.abs(off)) <= NOISE_BOUND * amplitude
-    assert np.max(np.abs(off)) >= 0.4 * amplitude
-    assert np.all(np.std(off, axis=0) > 0.1 * amplitude)
+    # The fBm is divided by its bound: never beyond the amplitude; typically 0.14 of it (std), at most 0.57 seen.
+    assert np.max(np.abs(off)) <= amplitude
+    assert np.max(np.abs(off)) >= 0.25 * amplitude
+    assert np.all(np.std(off, axis=0) > 0.06 * amplitude)
 
 
 def test_jitter_smooth_between_frames():

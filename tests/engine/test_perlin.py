@@ -1,11 +1,16 @@
 """Tests of ldrm_addon.perlin: Perlin's reference noise, 4D noise, fBm and the time-sliced fBm of LDRM frames."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
+import ldrm_addon.perlin as perlin
 from ldrm_addon.errors import ParameterError
-from ldrm_addon.perlin import (PERLIN_PERMUTATION, ImprovedNoise, TimeSlicedFbm4, fade, fbm_weights,
-                               permutation)
+from ldrm_addon.perlin import (NOISE3_BOUND, NOISE4_BOUND, PERLIN_PERMUTATION, ImprovedNoise, TimeSlicedFbm4, fade,
+                               fbm_weights, permutation, splitmix64)
+
+DATA = Path(__file__).with_name("data")
 
 # Perlin publishes noise(3.14, 42, 7) = 0.136920 to 6 decimals: rounding alone is +-5e-7.
 TOL_REFERENCE = 5e-7
@@ -16,10 +21,22 @@ TOL_ROUNDOFF = 1e-12
 # magnitude <= 3 per w-layer, two layers and the lerp, per octave. Measured worst case 1.1e-6 (also at t ~ 1e6,
 # since the lattice split is done in float64 first); the bound leaves a margin of ~5.
 TOL_FLOAT32 = 5e-6
-# Range of a single octave. Perlin 3D noise is known to stay within about +-1; for the 4D noise the module
-# documents "roughly [-1, 1]" and the dancing shadows rely on [-1.1, 1.1]. Measured over 2e5 points: noise3
-# [-0.95, 0.93], noise4 [-1.05, 1.05].
-RANGE_BOUND = 1.1
+# Range of a single octave: the analytic bounds NOISE3_BOUND and NOISE4_BOUND (perlin's module docstring), checked
+# in test_range_bound_is_the_best_case_blend. Measured over 1.5e5 points: noise3 [-0.95, 0.93], noise4
+# [-1.05, 1.05]; the largest 4D value a search found is 1.2549 (NOISE4_FOUND, seed 0), above the +-1.1 this
+# project used to document.
+NOISE4_FOUND = ((-294.48621806691557, -6195.527883695845, -5054.8922785619925, 5417.646003052299), 1.254881352785)
+# The maximisers of the best-case blend sum_c w_c(p) (|d_c|_1 - min_i |d_c,i|) (L-BFGS-B from 300 starts, scipy
+# 1.17.1) and its maxima, to the digits printed.
+BEST_CASE = {3: ((0.48149221, 0.49999999, 0.6447433), 1.0363538112), 4: ((0.48162516, 0.5, 0.35641249, 0.4919255),
+                                                                        1.5365823340)}
+# Derivatives across cell boundaries (planes where one coordinate is an integer), from one-sided second-order
+# differences with step h = 1e-3 on each side. Quintic fade: first derivatives agree to 7.9e-5 and second ones
+# to 1.8e-3 (measured; the differences' own truncation error, O(h^2) and O(h)); a cubic fade 3t^2 - 2t^3, C1
+# only, gives second-derivative jumps of 17, a linear one first-derivative jumps of 3.8.
+H_DERIV = 1e-3
+TOL_D1 = 1e-3
+TOL_D2 = 2e-2
 # "Uses a decent part of the range": a noise that collapsed (e.g. a broken hash giving one gradient) would not.
 RANGE_USED = 0.8
 # Lipschitz constants from the definition, per unit step in a unit direction u: a partial derivative is
@@ -110,6 +127,30 @@ def test_perlin_reference_value():
     assert round(value, 6) == 0.136920
 
 
+def test_noise3_matches_perlins_reference_program_bit_for_bit():
+    """perlin_reference.npz: ImprovedNoise.java (Perlin 2002, tests/engine/data) run with OpenJDK 17 by
+    make_perlin_reference.py at 4096 points: 2048 random in [-300, 300]^3, 256 lattice points, 1024 within one ulp
+    of lattice points, 512 large (up to +-2e9, +-1e6 among them) and 256 tiny (denormals, signed zeros)."""
+    ref = np.load(DATA / "perlin_reference.npz")
+    pts, expected, group = ref["points"], ref["values"], ref["group"]
+    assert pts.shape == (4096, 3) and set(group) == {"random", "lattice", "lattice_ulp", "large", "small"}
+    got = ImprovedNoise().noise3(pts[:, 0], pts[:, 1], pts[:, 2])
+    np.testing.assert_array_equal(got, expected)  # the same float64 operations in the same order
+    assert np.std(expected[group == "random"]) > 0.1 and np.all(expected[group == "lattice"] == 0.0)
+    assert np.std(expected[group == "large"]) > 0.1 and np.abs(expected[group == "lattice_ulp"]).max() < 1e-12
+
+
+def test_splitmix64_reference_outputs():
+    # Vigna's splitmix64.c from state 0: the first outputs (state advancing by the golden gamma).
+    state, out = 0, []
+    for _ in range(3):
+        out.append(splitmix64(state))
+        state = (state + 0x9E3779B97F4A7C15) % 2 ** 64
+    assert out == [0xE220A8397B1DCDAF, 0x6E789E6AA1B965F4, 0x06C45D188009454F]
+    arr = splitmix64(np.array([0, 0x9E3779B97F4A7C15, 2 ** 64 - 1], dtype=np.uint64))
+    assert arr.dtype == np.uint64 and [int(v) for v in arr] == [out[0], out[1], splitmix64(2 ** 64 - 1)]
+
+
 def test_noise3_matches_java_port():
     pts = rng().uniform(-300.0, 300.0, (300, 3))
     ref = np.array([java_noise3(*q) for q in pts])
@@ -158,9 +199,85 @@ def test_range_is_bounded_and_used(seed):
     v4 = n.noise4(*pts.T)
     for v in (v3, v4):
         assert np.all(np.isfinite(v))
-        assert np.max(np.abs(v)) <= RANGE_BOUND
+        assert np.max(np.abs(v)) <= (NOISE3_BOUND if v is v3 else NOISE4_BOUND)
         assert v.max() >= RANGE_USED and v.min() <= -RANGE_USED
         assert abs(np.mean(v)) < 0.01 and np.std(v) > 0.2
+
+
+def best_case_blend(p):
+    """sum_c w_c(p) max_g g . (p - c) over a unit cell, points p (..., n): the largest value any choice of corner
+    gradients (one zero component, the others +-1) can give at p."""
+    import itertools
+
+    dim = p.shape[-1]
+    total = np.zeros(p.shape[:-1])
+    for c in itertools.product((0.0, 1.0), repeat=dim):
+        c = np.array(c)
+        w = np.prod(np.where(c == 1.0, fade(p), 1.0 - fade(p)), axis=-1)
+        d = np.abs(p - c)
+        total += w * (d.sum(axis=-1) - d.min(axis=-1))
+    return total
+
+
+@pytest.mark.parametrize("dim, bound", [(3, NOISE3_BOUND), (4, NOISE4_BOUND)])
+def test_range_bound_is_the_best_case_blend(dim, bound):
+    point, maximum = BEST_CASE[dim]
+    assert float(best_case_blend(np.array(point))) == pytest.approx(maximum, abs=1e-8)
+    assert maximum <= bound < maximum + 1e-4
+    # A maximum: nothing higher on a random sample of the cell, nor next to the maximiser.
+    r = rng()
+    assert best_case_blend(r.random((200_000, dim))).max() <= maximum
+    near = np.clip(np.array(point) + r.normal(0.0, 1e-3, (20_000, dim)), 0.0, 1.0)
+    assert best_case_blend(near).max() <= maximum + 1e-10
+    assert float(best_case_blend(np.full(dim, 0.5))) == pytest.approx(0.5 * (dim - 1))  # the centre is lower
+
+
+def test_noise4_exceeds_the_old_bound():
+    point, value = NOISE4_FOUND
+    got = float(ImprovedNoise(0).noise4(*point))
+    assert got == pytest.approx(value, abs=1e-9)
+    assert 1.1 < got <= NOISE4_BOUND
+
+
+def _one_sided_derivatives(f, pts, axis, h):
+    """First and second derivatives along ``axis`` from the left and from the right of ``pts`` (second-order
+    one-sided differences, no sample on the other side)."""
+    v = {}
+    for j in range(-3, 4):
+        q = pts.copy()
+        q[:, axis] += j * h
+        v[j] = f(q)
+    d1 = ((3 * v[0] - 4 * v[-1] + v[-2]) / (2 * h), (-3 * v[0] + 4 * v[1] - v[2]) / (2 * h))
+    d2 = ((2 * v[0] - 5 * v[-1] + 4 * v[-2] - v[-3]) / h ** 2, (2 * v[0] - 5 * v[1] + 4 * v[2] - v[3]) / h ** 2)
+    return d1, d2
+
+
+def _derivative_jumps(noise, dim):
+    pts0 = rng().uniform(-30.0, 30.0, (4000, dim))
+    f = (lambda q: noise.noise4(*q.T)) if dim == 4 else (lambda q: noise.noise3(*q.T))
+    jumps1, jumps2, size1 = [], [], []
+    for axis in range(dim):
+        pts = pts0.copy()
+        pts[:, axis] = np.round(pts[:, axis])  # on a cell boundary
+        (l1, r1), (l2, r2) = _one_sided_derivatives(f, pts, axis, H_DERIV)
+        jumps1.append(np.abs(l1 - r1).max())
+        jumps2.append(np.abs(l2 - r2).max())
+        size1.append(np.abs(l1).max())
+    return max(jumps1), max(jumps2), min(size1)
+
+
+@pytest.mark.parametrize("dim", [3, 4])
+def test_first_and_second_derivatives_continuous_across_cells(dim):
+    jump1, jump2, size1 = _derivative_jumps(ImprovedNoise(3), dim)
+    assert jump1 <= TOL_D1 and jump2 <= TOL_D2
+    assert size1 > 0.5  # the derivatives compared are not all 0
+
+
+def test_derivative_check_detects_a_c1_fade(monkeypatch):
+    """The check above is sharp: with Perlin's 1985 cubic fade (C1) the second derivative jumps."""
+    monkeypatch.setattr(perlin, "fade", lambda t: t * t * (3.0 - 2.0 * t))
+    jump1, jump2, _ = _derivative_jumps(ImprovedNoise(3), 4)
+    assert jump1 <= TOL_D1 and jump2 > 100 * TOL_D2
 
 
 def _unit(v):
