@@ -66,6 +66,8 @@ GROUP = "LDRM Flame Coupling"        # F-curve group of the coupling keys
 RENDER_METHOD = "BLENDED"
 # What the material reads from the plane's parent, the light object (Object attributes, see _attribute).
 LIGHT_COLOUR, LIGHT_POWER, LIGHT_EXPOSURE = "parent.data.color", "parent.data.energy", "parent.data.exposure"
+SHOWN_KEY = "ldrm_planes_shown"          # on the material: planes' worth of sprite area seen on average
+FACE_CAMERA = "LDRM Face Camera"          # the constraint that turns a camera-facing sprite
 LUMINANCE_KEY = "ldrm_sprite_luminance"   # on the material: mean over the bake's frames of sum(lum(emission))
 HEIGHT_KEY = "ldrm_sprite_height"         # on the material: the baked sprite's height in pixels
 N_TEX, N_PREMUL, N_COLOUR, N_TINT, N_TINTED, N_EMIT = (
@@ -260,10 +262,11 @@ def set_look(mat, light) -> None:
     nodes[N_SEE].inputs[1].default_value = -s.occlusion
     lum = float(mat.get(LUMINANCE_KEY, 0.0))
     height_px = int(mat.get(HEIGHT_KEY, 0))
-    nodes[N_RADIANCE].inputs[1].default_value = radiance_per_watt(lum, height_px, s.world_height, s.planes)
+    shown = float(mat.get(SHOWN_KEY, 2.0 * s.planes / math.pi))
+    nodes[N_RADIANCE].inputs[1].default_value = radiance_per_watt(lum, height_px, s.world_height, shown)
 
 
-def radiance_per_watt(luminance_sum: float, height_px: int, world_height: float, planes: int) -> float:
+def radiance_per_watt(luminance_sum: float, height_px: int, world_height: float, shown: float) -> float:
     """Factor from (light power in W) x (sprite emission) to the radiance the fan shows.
 
     A source of power P radiates P / (4 pi) per steradian (Blender's convention: a point light of radius r seen
@@ -271,11 +274,12 @@ def radiance_per_watt(luminance_sum: float, height_px: int, world_height: float,
     intensity: its radiance L(x) = k P E(x) integrates over the sprite to P / (4 pi), so
     ``k = 1 / (4 pi x sum(lum E) x texel area)``, the sum the bake's mean per-frame ``luminance``. A fan of N
     planes 180/N degrees apart shows on average ``sum |cos| = 2N / pi`` planes' worth of area from the side,
-    which the factor divides out, so the fan as a whole has the light's intensity from every azimuth."""
+    which the factor divides out (``shown``; 1 for a sprite that faces the camera), so the fan as a whole has
+    the light's intensity from every azimuth."""
     if not luminance_sum > 0.0 or height_px <= 0:
         return 0.0
     texel = (world_height / height_px) ** 2
-    return 1.0 / (4.0 * math.pi * luminance_sum * texel * (2.0 * max(1, planes) / math.pi))
+    return 1.0 / (4.0 * math.pi * luminance_sum * texel * max(shown, 1e-6))
 
 
 def configure_material(mat, image, first: int, count: int, file_format: str, manifest: dict) -> None:
@@ -365,14 +369,19 @@ def build_fan(obj, scene=None, planes: int | None = None) -> list:
     """Get or create the fan of ``obj`` (a light object): ``planes`` (default: the light's setting) children
     "<obj> Flame k" in the "LDRM Flames" collection, showing the light's flame mesh, turned k x 180/N degrees
     about the world vertical and upright whatever the lamp's rotation when built. Surplus planes are removed.
+    With *Face Camera* (and a scene camera) the fan is one plane that turns about the vertical to face the
+    camera (a Locked Track constraint, no driver): the same flame from every azimuth, with no seam where
+    planes cross and no mirrored copies of the sprite (measured in ``tests/blender/test_flame_azimuth.py``).
     The light's flame material and mesh must exist (a bake makes them). Returns the planes."""
     light = obj.data
     s = light.ldrm_flame
-    n = int(s.planes if planes is None else planes)
+    scene = scene or bpy.context.scene
+    camera = scene.camera if scene is not None and s.face_camera else None
+    n = 1 if camera is not None else int(s.planes if planes is None else planes)
     if not 1 <= n <= 1024:
         raise ParameterError(f"a fan needs 1 to 1024 planes, got {n}")
     me = s.mesh if s.mesh is not None else ensure_mesh(light)
-    coll = _collection(scene or bpy.context.scene)
+    coll = _collection(scene)
     existing = fan_planes(obj)
     for extra in existing[n:]:
         bpy.data.objects.remove(extra)
@@ -399,9 +408,32 @@ def build_fan(obj, scene=None, planes: int | None = None) -> list:
         plane.matrix_basis = inv @ mathutils.Matrix.Rotation(math.pi * k / n, 4, "Z")
         plane.hide_select = True
         _set_plane_state(plane, s)
+        _face(plane, camera)
         out.append(plane)
     hold_at_rest(obj, out)
+    mat = s.material
+    if mat is not None:
+        mat[SHOWN_KEY] = 1.0 if camera is not None else 2.0 * n / math.pi
+        if all(nd in mat.node_tree.nodes for nd in NODES):
+            set_look(mat, light)
     return out
+
+
+def _face(plane, camera) -> None:
+    """Turn ``plane`` about its vertical (Z) so its front (-Y) faces ``camera``, or stop turning it (None)."""
+    c = plane.constraints.get(FACE_CAMERA)
+    if camera is None:
+        if c is not None:
+            plane.constraints.remove(c)
+        return
+    if c is None or c.type != "LOCKED_TRACK":
+        if c is not None:
+            plane.constraints.remove(c)
+        c = plane.constraints.new("LOCKED_TRACK")
+        c.name = FACE_CAMERA
+    c.target = camera
+    c.track_axis = "TRACK_NEGATIVE_Y"
+    c.lock_axis = "LOCK_Z"
 
 
 REST_GROUP = "LDRM Flame Rest"

@@ -61,6 +61,11 @@ class LdrmFlameSettings(bpy.types.PropertyGroup):
             update=_update(flame_data.on_planes),
             description="Rectangles in the fan, each turned 180/N degrees about the vertical from the last; "
                         "more look rounder from every side and cost a little more"),
+        "face_camera": BoolProperty(
+            name="Face Camera", default=True, update=_update(flame_data.on_planes),
+            description="Show the flame on one plane that turns about the vertical to face the scene camera: the "
+                        "same flame from every side, with no seam or mirrored copies. Off: a fan of Planes "
+                        "crossing rectangles (also seen right in mirrors and by other cameras)"),
         "world_height": FloatProperty(
             name="Flame Height", default=0.4, min=1e-4, soft_min=0.02, soft_max=5.0, unit="LENGTH",
             subtype="DISTANCE", update=_update(flame_data.on_geometry),

@@ -35,6 +35,7 @@ SHADOW_CONTROL_MIN = 0.02        # with Cast Shadow on, the floor must darken by
 
 def _scene(tmp_path, planes=3, location=(0.0, 0.0, 0.0), **flame):
     flame.setdefault("occlusion", 1.0)  # the film's alpha shows the sprite's coverage
+    flame.setdefault("face_camera", False)  # the fan of crossing planes (test_flame_azimuth.py: Face Camera)
     # Listing 1's smooth flame, no edge fade: the exact checks compare texels with pixels, and steep tongues
     # would measure the 0.01 px filter instead of the material
     flame.setdefault("sway", 0.0)
