@@ -11,6 +11,14 @@ Two models turn a jittered heat source into a heat field in [0, 1] per pixel, fr
     A D2Q9 MRT lattice-Boltzmann flow with Smagorinsky LES, Boussinesq buoyancy and a D2Q5 temperature
     (:mod:`.lbm`); the same jittered source sets the temperature, which the flow carries up.
 
+Listing 1 jitters its source afresh every step, which the lattice averages away (a nearly steady flame);
+``sway`` adds a smooth side-to-side wander of the source that the rising heat turns into leaning, curling
+tongues (0 is Listing 1 as written).
+
+Sizes: lengths (px), steps and rates are given at a design size (``design_width`` x ``design_height``); a sprite of
+another size simulates that flame scaled to fit it (:meth:`FlameParams.resolved`, :func:`scaled`), so the default
+flame fits any sprite a user asks for, and ``edge_fade`` fades whatever still reaches the sprite's border.
+
 The heat is coloured with the LDRM's blackbody table (Sec. 5.2, Fig. 7): colour = blackbody(T(heat)) of unit
 luminance, times ``intensity * heat^gamma``; alpha = clip(alpha_gain * heat, 0, 1). EXR frames are linear
 Rec. 709, half float, premultiplied (associated) alpha as OpenEXR defines it; PNG frames are sRGB-encoded
