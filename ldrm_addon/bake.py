@@ -26,7 +26,7 @@ from .imageio import atomic_target, read_json, sha256_file, write_image, write_j
 from .ldrm import LdrmGenerator
 from .params import LdrmParams
 
-__all__ = ["MANIFEST", "LDRM_PATTERN", "FrameBake", "bake_ldrm", "frame_file", "load_manifest"]
+__all__ = ["MANIFEST", "LDRM_PATTERN", "FrameBake", "bake_ldrm", "frame_file", "write_frame", "load_manifest"]
 
 MANIFEST = "manifest.json"
 LDRM_PATTERN = "ldrm_{frame:04d}.exr"
@@ -40,6 +40,18 @@ def frame_file(pattern: str, frame: int) -> str:
         raise ParameterError(f"frame {frame} is negative; Blender image sequences need frame numbers >= 0, "
                              f"so move the scene's frame range to start at 0 or later")
     return pattern.format(frame=frame)
+
+
+def write_frame(folder: str | os.PathLike, pattern: str, frame: int, pixels: np.ndarray, extra: dict, bits: str,
+                write_options: dict | None = None) -> dict:
+    """Write one frame of a bake into ``folder`` and return its journal/manifest entry (file name, SHA-256 and
+    ``extra``). The one place any bake writes a frame: serial and parallel, LDRM and flame, so the bits and
+    every ``write_options`` keyword of :func:`~.imageio.write_image` (compression, straight alpha, colour space)
+    apply to every frame alike."""
+    name = frame_file(pattern, frame)
+    path = Path(folder) / name
+    write_image(path, pixels, bits=bits, **(write_options or {}))
+    return {"frame": frame, "file": name, "sha256": sha256_file(path), **extra}
 
 
 def job_key(manifest: dict, pattern: str, bits: str) -> str:
@@ -202,9 +214,7 @@ class FrameBake:
 
     # ----- baking ---------------------------------------------------------------------------------------
     def _write(self, frame: int, pixels: np.ndarray, extra: dict) -> dict:
-        name = frame_file(self.pattern, frame)
-        write_image(self.staging / name, pixels, bits=self.bits, **self.write_options)
-        return {"frame": frame, "file": name, "sha256": sha256_file(self.staging / name), **extra}
+        return write_frame(self.staging, self.pattern, frame, pixels, extra, self.bits, self.write_options)
 
     def step(self) -> bool:
         """Compute and write the next frame; False once every frame of this process is written."""
@@ -262,8 +272,8 @@ class FrameBake:
         ctx = mp.get_context("spawn")
         with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
             work = _worker_entry()
-            pending = {pool.submit(work, kind, spec, str(self.staging), self.pattern, self.bits, c)
-                       for c in chunks}
+            pending = {pool.submit(work, kind, spec, str(self.staging), self.pattern, self.bits, c,
+                                   self.write_options) for c in chunks}
             try:
                 while pending:
                     finished, pending = wait(pending, timeout=0.25, return_when=FIRST_COMPLETED)
@@ -352,16 +362,15 @@ def _worker_entry():
     return importlib.import_module("ldrm_addon.bake")._bake_frames
 
 
-def _bake_frames(kind: str, spec: dict, staging: str, pattern: str, bits: str, frames: list[int]):
+def _bake_frames(kind: str, spec: dict, staging: str, pattern: str, bits: str, frames: list[int],
+                 write_options: dict | None = None):
     compute = _make_compute(kind, spec)
     entries, t_compute, t_write = [], 0.0, 0.0
     for f in frames:
         t0 = time.perf_counter()
         pixels, extra = compute(f)
         t1 = time.perf_counter()
-        name = frame_file(pattern, f)
-        write_image(Path(staging) / name, pixels, bits=bits)
-        entries.append({"frame": f, "file": name, "sha256": sha256_file(Path(staging) / name), **extra})
+        entries.append(write_frame(staging, pattern, f, pixels, extra, bits, write_options))
         t_write += time.perf_counter() - t1
         t_compute += t1 - t0
     return entries, t_compute, t_write
@@ -385,23 +394,27 @@ def ldrm_manifest(params: LdrmParams, layout_dict: dict) -> dict:
 
 def ldrm_frame_bake(params: LdrmParams, out_dir: str | os.PathLike, first: int, last: int,
                     pattern: str = LDRM_PATTERN, only: tuple[int, int] | None = None,
-                    resume: bool = True, auto_size: dict | None = None) -> FrameBake:
-    """``auto_size``: how the size was chosen (:func:`ldrm_addon.autosize.choose_size`), for the manifest."""
+                    resume: bool = True, auto_size: dict | None = None,
+                    write_options: dict | None = None) -> FrameBake:
+    """``auto_size``: how the size was chosen (:func:`ldrm_addon.autosize.choose_size`), for the manifest.
+    ``write_options``: extra :func:`~.imageio.write_image` keywords for every frame (e.g. ``compression``)."""
     gen = LdrmGenerator(params)
     manifest = ldrm_manifest(params, gen.layout.to_manifest())
     if auto_size is not None:
         manifest["auto_size"] = auto_size
+    if write_options:
+        manifest["pixels"] = {**manifest["pixels"], "write_options": dict(sorted(write_options.items()))}
     return FrameBake(out_dir, first, last, pattern, lambda frame: _ldrm_frame(gen, frame), manifest, only=only,
-                     resume=resume, worker=("ldrm", params.to_dict()))
+                     resume=resume, worker=("ldrm", params.to_dict()), write_options=write_options)
 
 
 def bake_ldrm(params: LdrmParams, out_dir: str | os.PathLike, first: int, last: int,
               progress: Progress | None = None, should_cancel: Callable[[], bool] | None = None,
               jobs: int = 1, only: tuple[int, int] | None = None, resume: bool = True,
-              commit: bool = True) -> dict | None:
+              commit: bool = True, write_options: dict | None = None) -> dict | None:
     """Bake LDRM frames ``first..last`` of ``params`` into ``out_dir``; returns the manifest (None while frames
     of other chunks are still missing)."""
-    fb = ldrm_frame_bake(params, out_dir, first, last, only=only, resume=resume)
+    fb = ldrm_frame_bake(params, out_dir, first, last, only=only, resume=resume, write_options=write_options)
     return fb.run(progress, should_cancel, jobs=jobs, commit=commit)
 
 

@@ -54,6 +54,8 @@ from .params import ParamsMixin
 from .bake import FrameBake, Progress
 from .blackbody import LUMINANCE_REC709, BlackbodyTable
 from .errors import ParameterError
+from .imageio import HALF_MAX
+from .perlin import splitmix64 as _splitmix64  # the engine's one splitmix64, for ints and uint64 arrays
 
 __all__ = ["FlameParams", "MODELS", "FILE_FORMATS", "CLASSIC_RISE", "HALF_MAX", "MAX_BYTES", "ClassicFire",
            "LbmFire", "FlameSequence", "flame_rgba", "srgb_encode", "flame_manifest", "flame_frame_bake",
@@ -68,7 +70,6 @@ CLASSIC_RISE = 0.75
 LBM_RISE_FRACTION = 0.2
 #: Smallest margin of the LBM domain: the sponge layer of the open boundaries lives in it.
 LBM_MARGIN = 16
-HALF_MAX = 65504.0
 #: Memory limit of one flame simulation, bytes (the LBM solver has its own, equal, limit).
 MAX_BYTES = _lbm.MAX_BYTES
 #: Loops whose raw frames need less than this are kept in memory during a bake instead of re-simulated.
@@ -150,7 +151,9 @@ class FlameParams(ParamsMixin):
                                 models=("lbm",))
     lbm_diffusivity: float = _p(0.002, "LBM model: heat diffusivity; higher blurs the flame",
                                 _lbm.KAPPA_MIN, 1.0, (0.001, 0.05), "px^2/step", models=("lbm",))
-    lbm_cooling: float = _p(0.001, "LBM model: Newtonian cooling per step; higher gives shorter flames",
+    lbm_cooling: float = _p(0.001, "LBM model: Newtonian cooling per step: each step multiplies the "
+                                   "temperature by 1 - k, so (1 - k)^t after t steps, a little below "
+                                   "exp(-k t) (0.5 % after 100 steps at k = 0.01); higher gives shorter flames",
                             0.0, 0.5, (0.0, 0.02), "1/step", models=("lbm",))
     lbm_source_rate: float = _p(0.5, "LBM model: how strongly the source heats the gas under it per step "
                                      "(1 sets it to full heat)", 0.0, 1.0, models=("lbm",))
@@ -264,25 +267,6 @@ def scaled(p: FlameParams, k: float, width: int, height: int, clamp: bool = Fals
 
 
 # ---------------------------------------------------------------------------------------------- randomness
-def _splitmix64(state: int) -> int:
-    """The splitmix64 output function of a 64-bit integer (Steele, Lea, Flood 2014), in Python ints."""
-    z = (state + _GOLDEN) & _MASK64
-    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & _MASK64
-    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & _MASK64
-    return z ^ (z >> 31)
-
-
-def _mix64(z: NDArray[np.uint64]) -> NDArray[np.uint64]:
-    """splitmix64's output function on a uint64 array (multiplications wrap modulo 2^64, as intended)."""
-    z = z + np.uint64(_GOLDEN)
-    z ^= z >> np.uint64(30)
-    z *= np.uint64(0xBF58476D1CE4E5B9)
-    z ^= z >> np.uint64(27)
-    z *= np.uint64(0x94D049BB133111EB)
-    z ^= z >> np.uint64(31)
-    return z
-
-
 def hash_uniform(seed: int, stream: int, step, index) -> NDArray[np.float64]:
     """Uniform numbers in [0, 1), a pure function of (seed, stream, step, index): integer arrays ``step`` and
     ``index`` broadcast. 53 bits each, exact in float64; identical on every platform."""
@@ -290,8 +274,8 @@ def hash_uniform(seed: int, stream: int, step, index) -> NDArray[np.float64]:
     with np.errstate(over="ignore"):
         s = np.asarray(step, dtype=np.int64).astype(np.uint64)
         i = np.asarray(index, dtype=np.int64).astype(np.uint64)
-        z = _mix64(np.uint64(key) ^ (s * np.uint64(_GOLDEN)))
-        z = _mix64(z ^ (i * np.uint64(0xD1B54A32D192ED03)))
+        z = _splitmix64(np.uint64(key) ^ (s * np.uint64(_GOLDEN)))
+        z = _splitmix64(z ^ (i * np.uint64(0xD1B54A32D192ED03)))
     return (z >> np.uint64(11)).astype(np.float64) * 2.0 ** -53
 
 

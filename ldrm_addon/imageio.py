@@ -18,7 +18,10 @@ from numpy.typing import NDArray
 
 from .errors import BakeIOError, ParameterError
 
-__all__ = ["write_image", "read_image", "sha256_file", "write_json", "read_json", "atomic_target"]
+__all__ = ["HALF_MAX", "write_image", "read_image", "sha256_file", "write_json", "read_json", "atomic_target"]
+
+#: Largest finite half float (float16): bakes write half-float EXR, so their pixels are clipped to it.
+HALF_MAX = 65504.0
 
 
 def _oiio():

@@ -22,16 +22,26 @@ from numpy.typing import NDArray
 from .blackbody import BlackbodyTable, LUMINANCE_REC709
 from .cubemap import CubeLayout
 from .errors import ParameterError
+from .imageio import HALF_MAX
 from .params import LdrmParams
 from .perlin import CORNER_CACHE_BYTES, ImprovedNoise, TimeSlicedFbm4
 
-__all__ = ["LdrmGenerator", "HALF_MAX"]
-
-HALF_MAX = 65504.0  # largest finite float16: frames are written as half-float EXR
+__all__ = ["LdrmGenerator", "HALF_MAX", "heat_of_noise"]
 # The global flicker level samples the same 4D noise far from the unit sphere's lattice cells, so it is
 # independent of the directional pattern.
 _LEVEL_POINT = (37.1, -11.3, 5.7)
 _LEVEL_OCTAVES = 2
+
+
+def heat_of_noise(n: NDArray, contrast: float, bias: float) -> NDArray:
+    """The LDRM's heat, 0.5 + 0.5 tanh(contrast n + bias), in the precision of the noise ``n`` (float32 for the
+    frames, float64 for :meth:`LdrmGenerator.radiance_at`): strictly inside (0, 1), smooth in n.
+
+    >>> heat_of_noise(np.array([0.0], np.float32), 2.0, 0.0)
+    array([0.5], dtype=float32)
+    """
+    t = n.dtype.type
+    return t(0.5) + t(0.5) * np.tanh(t(contrast) * n + t(bias))
 
 
 def memory_limit() -> int:
@@ -91,7 +101,7 @@ class LdrmGenerator:
 
     def _heat(self, n: NDArray) -> NDArray[np.float32]:
         p = self.params
-        return (0.5 + 0.5 * np.tanh(np.float32(p.contrast) * n + np.float32(p.bias))).astype(np.float32)
+        return heat_of_noise(np.asarray(n, dtype=np.float32), p.contrast, p.bias)
 
     def _intensity(self, heat: NDArray) -> NDArray[np.float32]:
         p = self.params
@@ -146,7 +156,7 @@ class LdrmGenerator:
         q = d * p.frequency
         n = self.noise.fbm4(q[..., 0], q[..., 1], q[..., 2], self.time(frame) * p.speed, octaves=p.octaves,
                             lacunarity=p.lacunarity, gain=p.gain, dtype=np.float64)
-        heat = 0.5 + 0.5 * np.tanh(p.contrast * n + p.bias)
+        heat = heat_of_noise(n, p.contrast, p.bias)
         intensity = (1.0 - p.depth) + p.depth * heat ** p.gamma
         if scale is None:
             scale, uniform = self._scale(frame, self._intensity(self.heat(frame)))

@@ -86,8 +86,8 @@ def splitmix64(state):
     advances by 0x9E3779B97F4A7C15), in exact integer arithmetic.
 
     ``state`` is a Python int (returns an int) or a numpy integer or array (taken as uint64; returns uint64, the
-    products wrapping modulo 2^64, as intended). The engine's one definition: the permutation shuffle here and the flame's hashed random
-    numbers both use it.
+    products wrapping modulo 2^64, as intended). The engine's one definition: the permutation shuffle here and
+    the flame's hashed random numbers both use it.
 
     >>> hex(splitmix64(0))  # the reference implementation's first output from seed 0
     '0xe220a8397b1dcdaf'

@@ -120,6 +120,40 @@ def test_parallel_bake_gives_the_same_bytes(tmp_path, reference):
     assert hashes(out) == reference
 
 
+def test_parallel_bake_applies_the_write_options_like_a_serial_one(tmp_path, reference):
+    """Serial and parallel frames go through one write function (bake.write_frame) with the same options: the
+    worker used to write with the defaults only."""
+    options = {"compression": "piz", "colorspace": "Linear Rec.709", "straight_alpha": True}
+    serial, parallel = tmp_path / "serial", tmp_path / "parallel"
+    bake_ldrm(PARAMS, serial, 1, 6, write_options=options)
+    bake_ldrm(PARAMS, parallel, 1, 6, jobs=2, write_options=options)
+    assert hashes(serial) == hashes(parallel)
+    frames = [f"ldrm_{f:04d}.exr" for f in range(1, 7)]
+    assert all(hashes(serial)[f] != reference[f] for f in frames)  # piz and the colour space really applied
+
+
+def test_write_frame_keeps_straight_alpha_and_is_what_flame_bakes_use(tmp_path, monkeypatch):
+    import numpy as np
+
+    from ldrm_addon import bake
+    from ldrm_addon.flame import FlameParams, bake_flame
+
+    rgba = np.zeros((4, 4, 4), np.float32)
+    rgba[..., 0], rgba[..., 3] = 0.6, 0.5  # straight: red stays 0.6 where alpha is 0.5
+    entry = bake.write_frame(tmp_path / "a", "flame_{frame:04d}.png", 3, rgba, {"x": 1}, "uint8",
+                             {"straight_alpha": True, "colorspace": "sRGB"})
+    assert entry["frame"] == 3 and entry["file"] == "flame_0003.png" and entry["x"] == 1
+    assert entry["sha256"] == sha256_file(tmp_path / "a" / "flame_0003.png")
+    back = read_image(tmp_path / "a" / "flame_0003.png")  # OpenImageIO premultiplies a PNG when reading it
+    # Stored straight, 0.6, it reads 0.6 * 0.5; taken as premultiplied it would be stored 0.6 / 0.5 -> 1 and read 0.5.
+    assert abs(float(back[0, 0, 0]) - 0.3) < 1 / 255 and abs(float(back[0, 0, 3]) - 0.5) < 1 / 255
+    calls = []
+    real = bake.write_frame
+    monkeypatch.setattr(bake, "write_frame", lambda *a, **k: calls.append(a[6]) or real(*a, **k))
+    bake_flame(FlameParams(width=16, height=24), tmp_path / "flame", 1, 3, file_format="png8")
+    assert calls == [{"straight_alpha": True, "colorspace": "sRGB"}] * 3
+
+
 def test_killed_process_leaves_no_truncated_frame_and_resumes(tmp_path):
     """SIGKILL a real bake part-way: every frame file in staging reads back whole, and the next run finishes
     with the same bytes as an uninterrupted bake."""
