@@ -464,7 +464,9 @@ def hold_at_rest(obj, planes) -> None:
     frames, d = _delta_path(obj)
     m = obj.matrix_world.to_3x3()
     inv = np.array(m.inverted_safe()) if abs(m.determinant()) > 1e-12 else np.eye(3)
-    back = -(d @ inv.T)
+    # the light's delta moves it in its parent's space; the planes' delta moves them in the light's
+    up = np.array((obj.parent.matrix_world @ obj.matrix_parent_inverse).to_3x3()) if obj.parent else np.eye(3)
+    back = -(d @ (inv @ up).T)
     for plane in planes:
         compat.remove_keys(plane, "delta_location", tag=REST_TAG)
         if len(frames):

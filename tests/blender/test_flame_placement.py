@@ -40,6 +40,20 @@ def test_the_flame_stays_on_its_fuel_while_the_light_dances(ldrm, tmp_path):
           f"rest position")
     assert moved > 1e-3                     # the dancing shadows are on
     assert still < REST_TOL
+    # A turned lamp on a turned parent (a torch carried by a rig): the fan still holds still.
+    rig = bpy.data.objects.new("Rig", None)
+    scene.collection.objects.link(rig)
+    rig.rotation_euler = (0.3, 0.0, 1.1)
+    torch.parent = rig
+    torch.rotation_euler = (0.0, 0.4, -0.7)
+    assert bpy.ops.ldrm.bake_flame() == {"FINISHED"}
+    at = []
+    for f in range(1, 7):
+        scene.frame_set(f)
+        at.append([np.array(p.matrix_world.translation) for p in planes])
+    at = np.array(at)
+    print(f"on a turned rig: the fan moves by {1000 * np.ptp(at, axis=0).max():.4f} mm")
+    assert np.ptp(at, axis=0).max() < REST_TOL
     # Switching the dancing shadows off and re-baking removes the fan's counter-motion with them.
     torch.data.ldrm.jitter_amplitude = 0.0
     ldrm.operators.jitter.apply_jitter(torch, scene)
