@@ -20,6 +20,9 @@ a 3D look" while the LDRM does the lighting. Here:
   the default Occlusion 0 the emission is added over a fully transparent surface: a clean flame only adds
   light, so no pixel of it darkens what is behind (no dark rim where alpha runs ahead of the emission).
   Occlusion 1 is the "over" operator, the sprite hiding what is behind by its alpha (a sooty flame).
+* *Face Camera* (default): the fan is one plane that a Locked Track constraint turns about the vertical to the
+  scene camera, so no azimuth shows a seam or mirrored copies (:func:`build_fan`). The fan holds the light's
+  rest position while the light's dancing shadows move it (:func:`hold_at_rest`): the flame stays on its fuel.
 * The fan is scenery, not a light: it casts no shadow by default (``visible_shadow``, for Cycles and EEVEE),
   diffuse and volume rays do not see it and Cycles does not sample it as an emitter (the point light already
   carries the flame's light; the fan lighting the scene too would count it twice). Camera, glossy and

@@ -10,7 +10,10 @@ Pictures (NAME in brackets):
 - [report]    ldrm_speed_error.png: bake time against lookup error per cube size (python -m ldrm_addon report);
 - [presets]   preset_<key>.png: a 160 x 120, 16-sample thumbnail per fire / light-source preset, and a
               graph of each Quake light style's power over two seconds;
-- [samples]   sample_candle_table.png, sample_campfire.png: the new sample scenes, baked and rendered.
+- [samples]   sample_candle_table.png, sample_campfire.png: the new sample scenes, baked and rendered;
+- [closeup]   corridor_torch_closeup.png: the sample corridor's near torch, its flame on the handle, close up;
+- [torchwall] torch_flame_wall.png: ``ldrm.add_torch`` 30 cm in front of a grey wall it lights, as the flame's
+              render tests measure it (tests/blender/test_flame_render.py), at frame 6.
 
 Every render works on copies in build/docs/, so the repository's sample scenes stay clean.
 """
@@ -264,8 +267,66 @@ def do_samples(out):
         render(scene, os.path.join(out, f"sample_{name}.png"))
 
 
+def do_closeup(out):
+    src = os.path.join(ROOT, "sample_blends", "torch_corridor.blend")
+    os.makedirs(WORK, exist_ok=True)
+    blend = os.path.join(WORK, "corridor_closeup.blend")
+    shutil.copyfile(src, blend)
+    bpy.ops.wm.open_mainfile(filepath=blend)
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 12, 12
+    torch = scene.objects["Torch"]
+    cam = scene.camera
+    # a third of the way down the corridor, looking at the near torch on the left wall from the room
+    target = torch.matrix_world.translation.copy()
+    target.z -= 0.05
+    cam.location = (target.x + 1.25, target.y - 1.1, target.z - 0.05)
+    cam.rotation_euler = (target - cam.location).to_track_quat("-Z", "Y").to_euler()
+    cam.data.lens = 35.0
+    scene.render.resolution_x, scene.render.resolution_y = 320, 240
+    scene.view_settings.exposure = -2.0   # the wall 10 cm behind the flame would be white at the sample's exposure
+    ext = _ext()
+    assert bpy.ops.ldrm.bake(all_lights=True) == {"FINISHED"}
+    for obj in ext.operators.common.ldrm_light_objects(scene):
+        if obj.data.ldrm_flame.enabled:
+            obj.data.ldrm_flame.couple_intensity = False
+            ext.operators.flame.bake_flame_for(obj, scene)
+    scene.cycles.samples = 32
+    scene.render.image_settings.compression = 100
+    scene.frame_set(12)
+    render(scene, os.path.join(out, "corridor_torch_closeup.png"))
+
+
+def do_torchwall(out):
+    sys.path.insert(0, os.path.join(ROOT, "sample_blends"))
+    import make_samples as ms
+
+    scene = fresh("torch_wall")
+    scene.frame_start, scene.frame_end = 1, 8
+    grey = ms.plain_material("Grey Plaster", (0.5, 0.5, 0.5), 0.9)
+    ms.box("Wall", (3.0, 0.1, 3.0), (0.0, 0.05, 1.0), grey)
+    ms.box("Floor", (3.0, 3.0, 0.1), (0.0, -1.0, -0.55), grey)
+    scene.cursor.location = (0.0, -0.3, 0.0)
+    cam = bpy.data.cameras.new("Camera")
+    cam.lens = 50.0
+    cam_obj = bpy.data.objects.new("Camera", cam)
+    cam_obj.location = (0.35, -1.6, 0.15)
+    cam_obj.rotation_euler = (np.radians(87), 0.0, np.radians(12))
+    scene.collection.objects.link(cam_obj)
+    scene.camera = cam_obj
+    scene.world = bpy.data.worlds.new("Night")
+    scene.world.color = (0, 0, 0)
+    cycles(scene, (240, 320), 32)
+    # exposed for the wall (about 35 at 30 cm from the torch's 250 W): the flame, ~10-100x brighter, burns
+    # white-yellow as in a photograph
+    scene.view_settings.exposure = -5.5
+    assert bpy.ops.ldrm.add_torch(eevee=False) == {"FINISHED"}
+    scene.frame_set(6)
+    render(scene, os.path.join(out, "torch_flame_wall.png"))
+
+
 JOBS = {"compare": do_compare, "cubeface": do_cubeface, "flame": do_flame, "report": do_report,
-        "presets": do_presets, "samples": do_samples}
+        "presets": do_presets, "samples": do_samples, "closeup": do_closeup, "torchwall": do_torchwall}
 
 
 def main(argv=None) -> int:
