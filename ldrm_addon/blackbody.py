@@ -468,6 +468,14 @@ def _finite_heat(heat: ArrayLike) -> NDArray:
     return np.clip(h, 0, 1)  # clip in the input dtype: casting 1e300 to float32 first would overflow
 
 
+@functools.lru_cache(maxsize=16)
+def _table_samples(t_min: float, t_max: float, size: int, gamut: str) -> tuple[NDArray, NDArray]:
+    # Shared, read-only: the "hue" mapping's searches take ~0.1 s for 1024 cool samples, and every generator,
+    # flame bake and Auto Size trial builds the same table.
+    temperatures = _read_only(np.linspace(t_min, t_max, size))
+    return temperatures, _read_only(blackbody_rec709(temperatures, gamut))
+
+
 class BlackbodyTable:
     """Heat -> colour look-up table (the paper's Fig. 7): heat in [0, 1] maps linearly to temperature,
     ``T = t_min + heat * (t_max - t_min)``, and the colour is interpolated linearly in heat between
@@ -496,8 +504,7 @@ class BlackbodyTable:
             raise ParameterError(f"t_min ({self.t_min:g} K) must be <= t_max ({self.t_max:g} K); swap them")
         self.size = validate.integer("size", size, 2, 65536)
         self.gamut = _check_gamut(gamut)
-        self.temperatures = _read_only(np.linspace(self.t_min, self.t_max, self.size))
-        self.rgb = _read_only(blackbody_rec709(self.temperatures, self.gamut))
+        self.temperatures, self.rgb = _table_samples(self.t_min, self.t_max, self.size, self.gamut)
         self._luts: dict[np.dtype, tuple[NDArray, NDArray]] = {}
 
     def __repr__(self) -> str:

@@ -356,7 +356,12 @@ def test_hue_mapping_is_continuous_and_deterministic():
     fine = bb.BlackbodyTable(400.0, 800.0, size=3201)  # 0.125 K, where it changes fastest (the clip guard)
     assert np.abs(np.diff(coarse.rgb, axis=0)).max() < 5e-3  # measured 4.1e-3 near 607 K
     assert np.abs(np.diff(fine.rgb, axis=0)).max() < 1.5e-3  # measured 1.0e-3
-    assert bb.BlackbodyTable(400.0, 800.0, size=3201).rgb.tobytes() == fine.rgb.tobytes()
+    # Deterministic: the same temperatures give the same bytes, wherever the arrays lie in memory (the table is
+    # cached, so recompute it; a BLAS product or a strided arctan2 once made the last bit vary, numpy 1.26).
+    for offset in range(4):
+        buffer = np.empty(3201 + offset)
+        buffer[offset:] = fine.temperatures
+        assert bb.blackbody_rec709(buffer[offset:]).tobytes() == fine.rgb.tobytes()
 
 
 def test_locus_matches_colour_science():
