@@ -2,10 +2,11 @@
 
 "Perlin noise is used once again to compute a time-varying offset which we add to the original position of the
 light." Each axis samples the 4D noise along its own line in time, far from the others, so the three offsets are
-independent. The fBm is divided by its bound :data:`~.perlin.NOISE4_BOUND` (1.5366; the noise's own maximum over
-a lattice cell, see the perlin module), so each axis's offset never exceeds ``amplitude``: a smooth wander whose
-typical excursion (one standard deviation) is about 0.14 of it (measured over 1e5 frames). (Up to version 0.1.0 the fBm was used as is,
-on the belief that it stays within +-1.1; it reaches at least 1.25, so offsets could exceed the amplitude.)
+independent. The fBm is divided by its bound :data:`~.perlin.NOISE4_BOUND` (1.5366; the noise's own maximum over a
+lattice cell, see the perlin module), so each axis's offset never exceeds ``amplitude``: a smooth wander whose
+typical excursion (one standard deviation) is about 0.14 of it (measured over 1e5 frames). (Earlier builds used the
+fBm as is, on the belief that it stays within +-1.1; it reaches at least 1.25, so offsets could exceed the
+amplitude.)
 """
 
 from __future__ import annotations

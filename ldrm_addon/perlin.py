@@ -18,11 +18,11 @@ Range: a single octave is a blend of the 2^n corner terms g_c . (p - c) with wei
 |noise| <= max over p in the cell of sum_c w_c(p) max_g g . (p - c), whatever the hash: for gradients with one zero
 component and the others +-1 (both tables here), max_g g . d = |d|_1 - min_i |d_i|. Maximised numerically (L-BFGS-B
 from 300 starts; the maximiser is not the cell centre, where the sum is 1 in 3D and 1.5 in 4D) this gives
-:data:`NOISE3_BOUND` = 1.0364 (1.036354 at p = (0.4815, 0.5, 0.6447) and its mirror images) and
-:data:`NOISE4_BOUND` = 1.5366 (1.536582 at p = (0.4816, 0.5, 0.3564, 0.4919) and its images), rounded up. The
-bound needs all 2^n corners to hold their best gradient at once; a search of the real 4D noise (2e7 points over
-5 seeds, the 200 largest refined by L-BFGS-B) found 1.255 (seed 0 near (-294.49, -6195.53, -5054.89, 5417.65)),
-so the often quoted +-1.1 does not hold for 4D. An fBm with weights summing to 1 keeps the same bound.
+:data:`NOISE3_BOUND` = 1.0364 (1.036354 at p = (0.4815, 0.5, 0.6447) and its mirror images) and :data:`NOISE4_BOUND`
+= 1.5366 (1.536582 at p = (0.4816, 0.5, 0.3564, 0.4919) and its images), rounded up. The bound needs all 2^n corners
+to hold their best gradient at once; a search of the real 4D noise (2e7 random points over 5 seeds, the 40 largest
+of every 1e6 refined by L-BFGS-B) found 1.255 (seed 0 near (-294.49, -6195.53, -5054.89, 5417.65)), so the often
+quoted +-1.1 does not hold for 4D. An fBm with weights summing to 1 keeps the same bound.
 
 Precision: lattice coordinates are split into an int64 cell and a fraction in float64 before anything else, so a
 time of 1e6 s keeps full sub-frame detail whatever dtype the fractions are then evaluated in. ``noise3`` has
