@@ -143,10 +143,16 @@ def _ldrm(**kw) -> dict:
     return kw
 
 
+# Flame fields a preset leaves to the light: which flame (seed) and when it starts.
+_FLAME_KEPT = ("seed", "start_frame")
+
+
 def _flame(**kw) -> dict:
-    """A preset's flame: its lengths are given at its own sprite size (its design size), so a sprite of another
-    size shows it scaled to fit."""
-    kw = {"design_width": kw["width"], "design_height": kw["height"], **kw}
+    """A preset's flame, every field but the seed and start frame (so applying one preset after another leaves
+    nothing of the first behind); the rest at the defaults. Its lengths are given at its own sprite size (its
+    design size), so a sprite of another size shows it scaled to fit."""
+    kw = {**{k: v for k, v in FlameParams().to_dict().items() if k not in _FLAME_KEPT},
+          "design_width": kw["width"], "design_height": kw["height"], **kw}
     FlameParams(**kw)
     return kw
 

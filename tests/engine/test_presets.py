@@ -114,3 +114,13 @@ def test_style_curve_rejects_nan_frames_and_bad_interpolation():
         presets.quake_style_curve(1, [1.0, float("nan")], 24.0)
     with pytest.raises(ParameterError):
         presets.quake_style_curve(1, [1, 2], 24.0, interpolation="cubic")
+
+
+@pytest.mark.parametrize("key", [k for k, p in presets.PRESETS.items() if p.flame])
+def test_a_presets_flame_is_complete_but_for_seed_and_start(key):
+    """Applying one preset after another leaves nothing of the first: each sets every flame field but the
+    seed and the start frame, and gives its lengths at its own sprite size."""
+    flame = presets.get(key).flame
+    names = set(FlameParams().to_dict())
+    assert set(flame) == names - {"seed", "start_frame"}
+    assert (flame["design_width"], flame["design_height"]) == (flame["width"], flame["height"])
