@@ -388,6 +388,32 @@ class LbmSolver:
         self._y[0][:5] = g
         self.steps = steps
 
+    def set_equilibrium(self, ux: NDArray, uy: NDArray, drho: NDArray | float = 0.0,
+                        temperature: NDArray | float | None = None) -> None:
+        """Start from the equilibrium of given fields on the interior cells (shape (ny, nx), row 0 at the bottom,
+        broadcast): velocity (ux, uy) in cells/step, density deviation ``drho`` = rho - 1 (a pressure field
+        p = drho / 3), and, unless None, the temperature. Populations are the incompressible equilibria the
+        collision relaxes to, w_i (drho + 3 c.u + 4.5 (c.u)^2 - 1.5 u^2) and w_i T (1 + 3 c.u); the validation
+        flows of the tests start from them."""
+        shape = (self.ny, self.nx)
+        try:
+            ux, uy, drho = (np.broadcast_to(np.asarray(a, dtype=np.float64), shape) for a in (ux, uy, drho))
+        except ValueError as exc:
+            raise ParameterError(f"fields must broadcast to the interior, shape {shape}") from exc
+        if not (np.isfinite(ux).all() and np.isfinite(uy).all() and np.isfinite(drho).all()):
+            raise ParameterError("velocity and density fields must be finite")
+        if float(np.hypot(ux, uy).max()) > U_HARD:
+            raise ParameterError(f"a velocity above {U_HARD} cells/step (Mach 0.6) is outside the stable region")
+        cu = CX[:, None, None] * ux[None] + CY[:, None, None] * uy[None]
+        h = WEIGHTS[:, None, None] * (drho[None] + 3 * cu + 4.5 * cu ** 2 - 1.5 * (ux ** 2 + uy ** 2)[None])
+        self._grid(self._h[self._p])[:, 1:-1, 1:-1] = h
+        if temperature is not None:
+            t = np.broadcast_to(np.asarray(temperature, dtype=np.float64), shape)
+            if not np.isfinite(t).all():
+                raise ParameterError("the temperature field must be finite")
+            cu5 = CX5[:, None, None] * ux[None] + CY5[:, None, None] * uy[None]
+            self._grid(self._y[self._p][:5])[:, 1:-1, 1:-1] = WEIGHTS5[:, None, None] * t[None] * (1 + 3 * cu5)
+
     # ------------------------------------------------------------------ sources
     def relax_temperature(self, rows: slice, cols: slice, rate: NDArray, target: float = 1.0) -> None:
         """Move the temperature of interior cells ``[rows, cols]`` (y up) toward ``target`` by ``rate`` in

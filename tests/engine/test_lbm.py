@@ -47,17 +47,6 @@ def assert_bounded(s: LbmSolver):
     assert -T_BAND <= float(t.min()) and float(t.max()) <= 1 + T_BAND
 
 
-def set_flow(s: LbmSolver, ux, uy, drho):
-    """Incompressible equilibrium populations of the velocity (ux, uy) and density deviation drho (ny, nx)."""
-    cu = CX[:, None, None] * ux[None] + CY[:, None, None] * uy[None]
-    u2 = ux ** 2 + uy ** 2
-    s._grid(s._h[s._p])[:, 1:-1, 1:-1] = WEIGHTS[:, None, None] * (drho[None] + 3 * cu + 4.5 * cu ** 2 - 1.5 * u2[None])
-
-
-def set_temperature(s: LbmSolver, t):
-    s._grid(s._y[s._p][:5])[:, 1:-1, 1:-1] = (WEIGHTS5[:, None, None] * t[None]).astype(np.float32)
-
-
 def shear_wave(s: LbmSolver, amplitude=0.01):
     """Equilibrium populations of u_x(y) = A sin(pi (y + 1/2) / ny): the slowest mode of a channel."""
     y = np.arange(s.ny) + 0.5
@@ -234,7 +223,7 @@ def taylor_green_error(n, tau=0.8, u0=0.04):
     y, x = np.mgrid[0:n, 0:n] + 0.5
     u = u0 * 16 / n
     ux, uy = -u * np.cos(k * x) * np.sin(k * y), u * np.sin(k * x) * np.cos(k * y)
-    set_flow(s, ux, uy, -0.75 * u ** 2 * (np.cos(2 * k * x) + np.cos(2 * k * y)))  # drho = p / c_s^2
+    s.set_equilibrium(ux, uy, -0.75 * u ** 2 * (np.cos(2 * k * x) + np.cos(2 * k * y)))  # drho = p / c_s^2
     nu = (tau - 0.5) / 3
     steps = int(round(0.5 / (2 * nu * k * k)))
     s.step(steps)
@@ -252,7 +241,7 @@ def poiseuille_error(w, tau=1.2, u_max=0.02):
     s = LbmSolver(w, 4, tau=tau, smagorinsky=0.0, boundary="vertical_channel", body_force=force)
     x = np.arange(w) + 0.5
     exact = force / (2 * nu) * x * (w - x)
-    set_flow(s, np.zeros((4, w)), np.tile(exact, (4, 1)), np.zeros((4, w)))
+    s.set_equilibrium(0.0, exact)
     s.step(int(8 * w * w / (math.pi ** 2 * nu)))
     uy = s.velocity()[1].astype(np.float64) + force / 2  # u = j + F / 2
     assert np.abs(uy - uy[0]).max() == 0.0  # uniform along the periodic direction
@@ -270,11 +259,27 @@ def test_validation_flows_converge_at_second_order(flow, sizes):
 def test_periodic_box_conserves_mass_and_momentum():
     s = LbmSolver(24, 20, tau=0.7, smagorinsky=0.1, boundary="periodic")
     r = np.random.default_rng(3)
-    set_flow(s, 0.02 * r.standard_normal((20, 24)), 0.02 * r.standard_normal((20, 24)), np.zeros((20, 24)))
+    s.set_equilibrium(0.02 * r.standard_normal((20, 24)), 0.02 * r.standard_normal((20, 24)))
     m0, p0 = s.mass(), [float(v.sum(dtype=np.float64)) for v in s.velocity()]
     s.step(500)
     assert abs(s.mass() - m0) / m0 < TOL_MASS
     np.testing.assert_allclose([float(v.sum(dtype=np.float64)) for v in s.velocity()], p0, rtol=0, atol=1e-4)
+
+
+def test_set_equilibrium_checks_its_fields():
+    s = LbmSolver(8, 6, tau=0.6)
+    s.set_equilibrium(0.01, -0.02, 0.001, temperature=0.25)
+    ux, uy = s.velocity()
+    np.testing.assert_allclose(ux, 0.01, atol=1e-7)
+    np.testing.assert_allclose(uy, -0.02, atol=1e-7)
+    np.testing.assert_allclose(s.density(), 1.001, atol=1e-6)
+    np.testing.assert_allclose(s.temperature(), 0.25, atol=1e-7)
+    for kwargs, match in [(dict(ux=np.zeros((5, 8)), uy=0.0), "broadcast"),
+                          (dict(ux=np.nan, uy=0.0), "finite"),
+                          (dict(ux=0.5, uy=0.0), "stable region"),
+                          (dict(ux=0.0, uy=0.0, temperature=np.inf), "finite")]:
+        with pytest.raises(ParameterError, match=match):
+            s.set_equilibrium(**kwargs)
 
 
 def test_float32_d2q5_weights_sum_to_one_exactly():
@@ -289,7 +294,7 @@ def test_float32_d2q5_weights_sum_to_one_exactly():
 def test_heat_is_conserved_without_sources_or_cooling(buoyancy):
     s = LbmSolver(32, 64, tau=0.6, smagorinsky=0.1, buoyancy=buoyancy, diffusivity=0.01, boundary="closed")
     y, x = np.mgrid[0:64, 0:32]
-    set_temperature(s, 0.5 + 0.3 * np.sin(2 * np.pi * x / 32) * np.cos(np.pi * y / 64))  # stays inside [0, 1]
+    s.set_equilibrium(0.0, 0.0, temperature=0.5 + 0.3 * np.sin(2 * np.pi * x / 32) * np.cos(np.pi * y / 64))
     h0 = s.heat()
     s.step(4000)
     t = s.temperature()
@@ -301,7 +306,7 @@ def test_cooling_is_discrete_geometric_decay():
     """Uniform temperature, no flow: T_n = (1 - k)^n T_0 exactly as the step applies it (not exp(-k n))."""
     k = 0.01
     s = LbmSolver(8, 8, tau=0.6, cooling=k, boundary="periodic")
-    set_temperature(s, np.full((8, 8), 0.8))
+    s.set_equilibrium(0.0, 0.0, temperature=0.8)
     s.step(100)
     t = float(s.temperature().mean())
     assert t == pytest.approx(0.8 * (1 - k) ** 100, rel=1e-5)

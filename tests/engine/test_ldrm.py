@@ -165,6 +165,17 @@ def test_frame_matches_docstring_formula():
             assert np.max(np.abs(got - ref)) <= TOL_FRAME * np.max(ref)
 
 
+def test_a_cool_map_has_no_blue_and_keeps_its_hue():
+    """Below 1900 K the blackbody is out of gamut; the table's "hue" mapping (blackbody.py) leaves blue at exactly
+    0 and keeps red over green: a torch never turns pink."""
+    gen = LdrmGenerator(LdrmParams(size=8, t_min=900.0, t_max=1850.0, contrast=3.0))
+    for frame in (1, 50):
+        rgb = gen.frame(frame)
+        lit = rgb.max(axis=-1) > 0
+        assert np.all(rgb[..., 2] == 0.0)
+        assert np.all(rgb[lit, 0] > rgb[lit, 1]) and np.all(rgb[lit, 1] > 0.0)
+
+
 # --- output properties ------------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("kw", [dict(size=8), dict(size=8, depth=1.0, gamma=10.0, contrast=100.0),
