@@ -242,6 +242,24 @@ class SpotCluster:
         """The cluster's RGB radiance (relative to the point light's) toward ``directions``, shape (..., 3)."""
         return self.basis(directions) @ np.asarray(weights, dtype=np.float64)
 
+    def spots_reaching(self, directions: ArrayLike) -> NDArray[np.bool_]:
+        """Which spots emit toward any of ``directions`` (light-local, shape (n, 3)), shape (count,).
+
+        A spot whose cone holds no direction in which something is shadowed needs no shadow map: EEVEE's shadow
+        maps take most of its render time (docs/paper_parameters.md), so such spots render shadowless at no
+        loss (operators/eevee.py decides the directions by casting rays in the scene).
+
+        Examples
+        --------
+        >>> c = SpotCluster(8)
+        >>> bool(c.spots_reaching(c.directions[:1])[0]), int(c.spots_reaching(np.zeros((0, 3))).sum())
+        (True, 0)
+        """
+        d = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
+        if len(d) == 0:
+            return np.zeros(self.count, dtype=bool)
+        return (self.basis(d) > 0.0).any(axis=0)
+
 
 class ClusterFit:
     """Fits a :class:`SpotCluster` to LDRM atlas frames of one :class:`CubeLayout`; reuse it for every frame.

@@ -29,7 +29,7 @@ import numpy as np
 from bpy.props import BoolProperty
 
 from .. import compat
-from ..ldrm_addon.cluster import ClusterFit, SpotCluster, energy_and_colour
+from ..ldrm_addon.cluster import ClusterFit, SpotCluster, energy_and_colour, fibonacci_directions
 from ..ldrm_addon.cubemap import CubeLayout
 from ..ldrm_addon.errors import BakeIOError, LdrmError, ParameterError
 from ..ldrm_addon.imageio import read_image
@@ -126,14 +126,92 @@ def cluster_spots(light) -> list:
 
 
 def sync_spot_settings(light, datas=None) -> int:
-    """Copy the point light's shadow and colour-handling settings to its spots (no re-fit needed)."""
+    """Copy the point light's shadow and colour-handling settings to its spots (no re-fit needed); a spot that
+    :func:`shadowed_directions` found nothing to shadow for stays shadowless."""
     datas = {o.data for o in cluster_spots(light)} if datas is None else datas
     for d in datas:
         for name in COPIED:
             setattr(d, name, getattr(light, name))
+        d.use_shadow = light.use_shadow and bool(d.get(NEEDS_SHADOW, True))
         for name, v in zip(FACTORS, light.ldrm.eevee_saved_factors):
             setattr(d, name, v)
     return len(datas)
+
+
+# ----- which spots need a shadow map --------------------------------------------------------------------------
+
+NEEDS_SHADOW = "ldrm_needs_shadow"  # custom property on spot data: False when nothing in its cone is shadowed
+# Angle between survey rays: an occluder wider than this, seen from the light, is found (5 cm at 1 m).
+SURVEY_SPACING_DEG = 3.0
+SURVEY_FRAMES = 3         # frames of the range surveyed (first, middle, last: the light dances, occluders may move)
+_EPS = 1e-4
+SOLID_DEPTH = 0.5  # m: the far side of a solid the ray entered less than this before is its own inside
+
+
+def _casts_shadow(obj, skip) -> bool:
+    return obj not in skip and obj.visible_shadow and not obj.hide_render
+
+
+def _shadowed_along(scene, depsgraph, origin, direction, skip, max_hits=8) -> bool:
+    """True if, along the ray from the light, some surface lies behind a shadow caster (so it is in shadow).
+
+    Surfaces render two-sided, so any surface behind a caster counts, except the far side of a solid: a face
+    the ray leaves through (normal along the ray) of the object it entered (normal against the ray) less than
+    ``SOLID_DEPTH`` before (a thick wall, a pillar) is that solid's own inside, which nothing sees."""
+    o = origin
+    blocked = False
+    entered = None  # (object, distance along the ray) of the last face the ray entered a solid through
+    travelled = 0.0
+    for _ in range(max_hits):
+        hit, loc, normal, _, obj, _ = scene.ray_cast(depsgraph, o, direction)
+        if not hit:
+            return False
+        travelled += (loc - o).length
+        o = loc + direction * _EPS
+        obj = getattr(obj, "original", obj)
+        if obj is None or not _casts_shadow(obj, skip):
+            continue
+        facing = normal.dot(direction)
+        if entered is not None and obj == entered[0] and facing > 0.0 and travelled - entered[1] < SOLID_DEPTH:
+            entered = None  # out of the solid again
+            continue
+        if blocked:
+            return True
+        blocked = True
+        entered = (obj, travelled) if facing < 0.0 else None
+    return blocked  # more surfaces than followed: keep the shadow
+
+
+def shadowed_directions(light, scene, spacing_deg: float = SURVEY_SPACING_DEG,
+                        frames: int = SURVEY_FRAMES) -> np.ndarray:
+    """Light-local directions (n, 3) in which something is in the light's shadow, from every object using the
+    light, at ``frames`` frames spread over the scene's range: rays on a Fibonacci sphere ``spacing_deg`` apart
+    are followed through the scene; a ray that meets a surface facing the light behind a shadow caster marks its
+    direction. Objects that cast no shadow (the flame fan, hidden objects) and the light's own helpers are seen
+    through."""
+    n = int(np.ceil(4.0 * np.pi / np.radians(spacing_deg) ** 2))
+    dirs = fibonacci_directions(n)
+    users = _users(light)
+    skip = {o for u in users for o in u.children_recursive} | set(users)
+    first, last = scene.frame_start, scene.frame_end
+    sample = sorted({int(round(f)) for f in np.linspace(first, last, max(1, frames))})
+    current = scene.frame_current
+    marked = np.zeros(n, dtype=bool)
+    try:
+        for f in sample:
+            scene.frame_set(f)
+            depsgraph = bpy.context.evaluated_depsgraph_get()
+            for u in users:
+                m = u.matrix_world
+                origin = m.translation.copy()
+                rot = np.array(m.to_3x3().normalized())
+                world = dirs @ rot.T
+                for i in np.flatnonzero(~marked):
+                    if _shadowed_along(scene, depsgraph, origin, mathutils.Vector(world[i]), skip):
+                        marked[i] = True
+    finally:
+        scene.frame_set(current)
+    return dirs[marked]
 
 
 def _remove_spots(light) -> None:
@@ -186,11 +264,14 @@ def enable(obj, scene, count: int | None = None, progress=None) -> dict:
     action = bpy.data.actions.new(f"{ACTION_PREFIX} {light.name}")
     cutoff = _influence_radius(light, scene)
 
+    needs_shadow = cluster.spots_reaching(shadowed_directions(light, scene)) if light.use_shadow else \
+        np.ones(count, dtype=bool)
     datas = []
     for k in range(count):
         e, c = energy_and_colour(rgb[:, k, :])
         d = bpy.data.lights.new(f"LDRM Spot {light.name} {k:03d}", "SPOT")
         d[SPOT_TAG] = k
+        d[NEEDS_SHADOW] = bool(needs_shadow[k])
         d.spot_size, d.spot_blend, d.show_cone = cluster.spot_size, cluster.blend, False
         d.energy, d.color = float(e[0]), tuple(c[0])
         d.use_custom_distance, d.cutoff_distance = True, cutoff
@@ -216,7 +297,8 @@ def enable(obj, scene, count: int | None = None, progress=None) -> dict:
         bpy.data.actions.remove(action)
     s.eevee_solved = (light.energy, *light.color, s.strength)
     on_ldrm_toggled(light)  # an unticked LDRM light keeps its cluster hidden
-    return {"spots": count, "objects": len(_users(light)), "frames": len(frames)}
+    return {"spots": count, "objects": len(_users(light)), "frames": len(frames),
+            "shadowed": int(needs_shadow.sum())}
 
 
 # EEVEE's shadow pool holds 4 pages per MB (measured: 2048 pages at the default 512 MB); a shadowed spot takes about
@@ -326,8 +408,8 @@ class LDRM_OT_eevee_enable(LdrmLightsPoll, bpy.types.Operator):
             return {"CANCELLED"}
         finally:
             wm.progress_end()
-        self.report({"INFO"}, "; ".join(f"{n}: {i['spots']} spots x {i['objects']} object(s), {i['frames']} "
-                                        f"frame(s)" for n, i in infos))
+        self.report({"INFO"}, "; ".join(f"{n}: {i['spots']} spots ({i['shadowed']} with a shadow map) x "
+                                        f"{i['objects']} object(s), {i['frames']} frame(s)" for n, i in infos))
         warning = shadow_pool_warning(scene)
         if warning:
             self.report({"WARNING"}, warning)

@@ -7,6 +7,8 @@ asserted on Blender data, or with Cycles renders.
 
 import math
 
+import mathutils
+
 import bpy
 import numpy as np
 import pytest
@@ -283,10 +285,64 @@ def test_real_shadows_and_a_second_white_light_stays_white(ldrm, tmp_path):
 def test_a_cluster_too_big_for_the_shadow_pool_is_flagged(ldrm, tmp_path):
     # Measured: 2048 shadowed spots overflowed the default 512 MB pool (2236 / 2048 pages, missing shadows).
     scene, obj = _baked_light(tmp_path, frames=(1, 1))
+    # a lantern: a small closed box around the light inside a room, so every spot has something to shadow
+    bh.add_box_room()
+    lantern = bh.add_box_room(half=(0.2, 0.2, 0.2), center=(0.0, 0.0, 1.5))
+    lantern.name = "Lantern"
+    bh.select_only(obj)
     obj.data.ldrm.eevee_spots = 64
-    ldrm.operators.eevee.enable(obj, scene)
+    info = ldrm.operators.eevee.enable(obj, scene)
+    assert info["shadowed"] == 64
     assert ldrm.operators.eevee.shadow_pool_warning(scene) is None
     scene.eevee.shadow_pool_size = "16"  # 64 pages
     assert "Pool Size" in ldrm.operators.eevee.shadow_pool_warning(scene)
     obj.data.ldrm.eevee_collection.hide_render = True  # hidden spots take no pages
     assert ldrm.operators.eevee.shadow_pool_warning(scene) is None
+
+
+# ----- spots that need no shadow map ----------------------------------------------------------------------------
+
+# Shadowless spots where nothing in the cone is shadowed must not change the picture: EEVEE render of the surveyed
+# cluster against the same cluster with every spot shadowed, mean |difference| relative to the mean (EEVEE at
+# one sample is deterministic; measured 0 to 4e-4: shadow-map filtering at the lit wall's edges differs).
+SURVEY_TOL = 5e-3
+
+
+def test_only_spots_with_something_to_shadow_get_a_shadow_map(ldrm, tmp_path):
+    scene = bpy.context.scene
+    bh.cycles(scene, res=(48, 48), samples=1)
+    scene.frame_start = scene.frame_end = 1
+    bh.add_box_room()
+    pillar = bh.add_box_room(half=(0.2, 0.2, 1.0), center=(1.0, 0.0, 1.0))  # a closed box: a pillar
+    pillar.name = "Pillar"
+    obj = bh.add_point_light(energy=300.0, location=(0.0, 0.0, 1.5))
+    obj.data.ldrm.directory = str(tmp_path / "bake")
+    obj.data.ldrm.size = 16
+    bh.add_camera((-2.9, 0.0, 1.5), (math.radians(90), 0.0, math.radians(-90)), lens=12.0)
+    bh.select_only(obj)
+    assert bpy.ops.ldrm.bake() == {"FINISHED"}
+    obj.data.ldrm.eevee_spots = 64
+    info = ldrm.operators.eevee.enable(obj, scene)
+    spots = ldrm.operators.eevee.cluster_spots(obj.data)
+    shadowed = [o for o in spots if o.data.use_shadow]
+    # the pillar spans about 30 x 50 degrees seen from the light: a few spots, not all, not none
+    print(f"{len(shadowed)} of {len(spots)} spots shadowed")
+    assert info["shadowed"] == len(shadowed) and 0 < len(shadowed) < len(spots) // 2
+    toward = mathutils.Vector((1.0, 0.0, 0.0))
+    for o in spots:
+        axis = -(o.matrix_world.to_3x3().normalized().col[2])
+        if axis.angle(toward) < math.radians(5):
+            assert o.data.use_shadow, "a spot aimed at the pillar has no shadow"
+        if axis.angle(toward) > math.radians(120):
+            assert not o.data.use_shadow, "a spot aimed away from the pillar has a shadow"
+
+    eevee_settings(scene, res=(48, 48), samples=1)
+    surveyed = bh.render(tmp_path / "surveyed.exr")
+    for o in spots:
+        o.data[ldrm.operators.eevee.NEEDS_SHADOW] = True
+    ldrm.operators.eevee.sync_spot_settings(obj.data)
+    assert all(o.data.use_shadow for o in spots)
+    all_shadowed = bh.render(tmp_path / "all.exr")
+    diff = float(np.abs(surveyed - all_shadowed).mean() / all_shadowed.mean())
+    print(f"surveyed vs all spots shadowed: {diff:.2e}")
+    assert diff < SURVEY_TOL
