@@ -125,7 +125,8 @@ def test_torch_flame_is_brighter_than_its_wall_and_never_darkens_it_eevee(ldrm, 
 
 @pytest.mark.parametrize("change", ["power", "colour"])
 def test_flame_follows_the_lights_power_and_colour_live(ldrm, tmp_path, change):
-    """The flame's radiance is the light's: doubling Power doubles it, a colour change tints it, no re-bake."""
+    """The flame's radiance is the light's: doubling Power (or one stop of Exposure) doubles it, a colour
+    change tints it, no re-bake."""
     scene, torch = _torch_scene(tmp_path)
     bh.cycles(scene, res=RES, samples=4)
     for o in scene.objects:
@@ -139,8 +140,10 @@ def test_flame_follows_the_lights_power_and_colour_live(ldrm, tmp_path, change):
         light.energy *= 2.0
         after = bh.render(tmp_path / "after.exr", FRAME).astype(np.float64)
         ratio = after.sum() / base.sum()
-        print(f"Power x2: flame light x{ratio:.4f}")
-        assert ratio == pytest.approx(2.0, rel=1e-3)
+        light.exposure = 1.0                          # one stop more: twice again
+        stop = bh.render(tmp_path / "stop.exr", FRAME).astype(np.float64).sum() / after.sum()
+        print(f"Power x2: flame light x{ratio:.4f}; exposure +1: x{stop:.4f}")
+        assert ratio == pytest.approx(2.0, rel=1e-3) and stop == pytest.approx(2.0, rel=1e-3)
     else:
         light.color = (0.25, 1.0, 0.45)
         after = bh.render(tmp_path / "after.exr", FRAME).astype(np.float64)
