@@ -474,13 +474,16 @@ class ClassicFire:
 
 # ---------------------------------------------------------------------------------------------- lbm
 class LbmFire:
-    """The :class:`~.lbm.LbmSolver` flame on (width + 2 m) x (height + m) cells, m = max(margin, LBM_MARGIN):
+    """The :class:`~.lbm.LbmSolver` flame on (width + 2 m) x (height + m) cells, m = max(margin, LBM_MARGIN)
+    (at most the height):
     a wall at the bottom, open sides and top inside a sponge m cells deep, so the sponge is never in the
     picture. The source relaxes the temperature toward 1 by ``lbm_source_rate * falloff`` per step."""
 
     def __init__(self, params: FlameParams):
         self.params = p = params
-        self.m = max(p.margin, LBM_MARGIN)
+        # the solver's sponge may be at most half the domain, (height + m) / 2: sprites under LBM_MARGIN px
+        # tall get a thinner one
+        self.m = min(max(p.margin, LBM_MARGIN), p.height)
         self.nx, self.ny = p.width + 2 * self.m, p.height + self.m
         self.solver = _lbm.LbmSolver(
             self.nx, self.ny, tau=p.lbm_tau, smagorinsky=p.lbm_smagorinsky,

@@ -107,3 +107,10 @@ def test_the_classic_presets_fit_their_own_sprites_by_themselves(key):
           + f"; alive {_liveliness(alpha):.4f}")
     assert max(edges.values()) <= EDGE_MAX
     assert _liveliness(alpha) >= LIVE_MIN
+
+
+@pytest.mark.parametrize("model,width,height", [("classic", 8, 16), ("lbm", 8, 8), ("lbm", 16, 32)])
+def test_tiny_sprites_bake_and_stay_uncut(tmp_path, model, width, height):
+    """The smallest sprites the options allow bake too (the LBM's sponge thins to fit), uncut."""
+    alpha = bake(tmp_path, model, width, height, frames=4)
+    assert max(border(alpha).values()) <= EDGE_MAX and alpha.max() > 0.0
