@@ -31,7 +31,6 @@ frame at least; the LBM's stability limit tau >= TAU_MIN), nor above MAX_HEIGHT.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 from . import lbm as _lbm

@@ -18,7 +18,6 @@ import math
 
 import bpy
 import numpy as np
-import pytest
 
 import blender_helpers as bh
 
