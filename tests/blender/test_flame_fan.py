@@ -410,3 +410,23 @@ def test_coupling_keys_power_from_the_flame(ldrm, tmp_path):
     assert light.energy == pytest.approx(100.0)
     scene.frame_set(2)
     assert light.energy == pytest.approx(100.0) and not bpy.data.actions
+
+
+def test_an_old_material_with_tint_drivers_is_upgraded_in_place(ldrm, tmp_path):
+    """A version-2 flame material (tint by three 'Averaged Value' drivers) becomes the current one, same data
+    block, its drivers gone (the light's colour is an attribute now)."""
+    scene, obj = _scene(tmp_path, planes=2)
+    assert bpy.ops.ldrm.bake_flame() == {"FINISHED"}
+    fd = ldrm.operators.flame_data
+    mat = obj.data.ldrm_flame.material
+    tree = mat.node_tree
+    old = tree.nodes.new("ShaderNodeVectorMath")
+    old.name = "Old Light Colour"
+    fc = tree.driver_add(old.inputs[1].path_from_id("default_value"), 0)
+    fc.driver.type = "AVERAGE"
+    mat[fd.VERSION_KEY] = 2
+    assert len(tree.animation_data.drivers) == 1
+    assert bpy.ops.ldrm.bake_flame() == {"FINISHED"}
+    assert obj.data.ldrm_flame.material == mat and mat[fd.VERSION_KEY] == fd.MATERIAL_VERSION
+    assert not tree.animation_data.drivers and "Old Light Colour" not in tree.nodes
+    assert all(n in tree.nodes for n in fd.NODES)
