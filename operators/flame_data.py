@@ -11,8 +11,8 @@ a 3D look" while the LDRM does the lighting. Here:
 * The material (:func:`_build_material`) makes the flame as bright as the fire it is: ``Emission(sprite RGB x
   light colour, k x light power) + Transparent(1 - occlusion x alpha)``. The radiance follows from the light
   (:func:`radiance_per_watt`): its power and colour spread over the flame, so the fan radiates what a source of
-  that power and size does, far brighter than the wall it lights. Power, exposure and colour are read by the
-  material itself from the plane's parent, the light object (Object attributes ``parent.data.energy`` etc.:
+  that power and size does, far brighter than the wall it lights. Power, exposure, colour and colour
+  temperature are read by the material itself from the plane's parent, the light object (Object attributes ``parent.data.energy`` etc.:
   no driver, so they follow live and animated changes, e.g. the coupling keys, with auto-run off); *Tint with
   Light Colour* off leaves the sprite's colour as baked.
 * Premultiplied alpha: the EXR's RGB is the emission as it is (the image is read channel-packed, so Blender
@@ -58,7 +58,8 @@ COLLECTION_TAG = "ldrm_flames"
 OWNER_KEY = "ldrm_flame_light"       # on the material, image and mesh: the light they belong to
 ACTION_TAG = "ldrm_flame_action"
 VERSION_KEY = "ldrm_version"
-MATERIAL_VERSION = 3                 # 2: the Light Colour tint; 3: radiance from the light, additive
+MATERIAL_VERSION = 4                 # 2: the Light Colour tint; 3: radiance from the light, additive;
+                                     # 4: the light's colour temperature
 GROUP = "LDRM Flame Coupling"        # F-curve group of the coupling keys
 # EEVEE 5.0 needs a transparent render method for the sprite's alpha. 'BLENDED' composites it smoothly at any
 # sample count and writes it to the film's alpha; 'DITHERED' converges only with many samples (measured on a
@@ -69,6 +70,7 @@ GROUP = "LDRM Flame Coupling"        # F-curve group of the coupling keys
 RENDER_METHOD = "BLENDED"
 # What the material reads from the plane's parent, the light object (Object attributes, see _attribute).
 LIGHT_COLOUR, LIGHT_POWER, LIGHT_EXPOSURE = "parent.data.color", "parent.data.energy", "parent.data.exposure"
+LIGHT_TEMPERATURE, LIGHT_USE_TEMPERATURE = "parent.data.temperature", "parent.data.use_temperature"
 SHOWN_KEY = "ldrm_planes_shown"          # on the material: planes' worth of sprite area seen on average
 FACE_CAMERA = "LDRM Face Camera"          # the constraint that turns a camera-facing sprite
 LUMINANCE_KEY = "ldrm_sprite_luminance"   # on the material: mean over the bake's frames of sum(lum(emission))
@@ -78,8 +80,10 @@ N_TEX, N_PREMUL, N_COLOUR, N_TINT, N_TINTED, N_EMIT = (
 N_POWER, N_EXPOSURE, N_STOPS, N_WATTS, N_RADIANCE, N_STRENGTH = (
     "Light Power", "Light Exposure", "Exposure Scale", "Watts", "Radiance per Watt", "Strength")
 N_SEE, N_TRANSP, N_ADD, N_OUT = "See Through", "Transparent", "Add", "Material Output"
+N_TEMP, N_USE_TEMP, N_BLACKBODY, N_TEMP_MIX, N_LIGHT_RGB = (
+    "Light Temperature", "Use Temperature", "Temperature Colour", "Temperature or White", "Light RGB")
 NODES = (N_TEX, N_PREMUL, N_COLOUR, N_TINT, N_TINTED, N_EMIT, N_POWER, N_EXPOSURE, N_STOPS, N_WATTS, N_RADIANCE,
-         N_STRENGTH, N_SEE, N_TRANSP, N_ADD, N_OUT)
+         N_STRENGTH, N_SEE, N_TRANSP, N_ADD, N_OUT, N_TEMP, N_USE_TEMP, N_BLACKBODY, N_TEMP_MIX, N_LIGHT_RGB)
 
 
 # ----- where the frames go ------------------------------------------------------------------------------------
@@ -185,7 +189,18 @@ def _build_material(mat) -> None:
     tex.extension = "EXTEND"
     premul = _node(tree, N_PREMUL, "ShaderNodeVectorMath", (-600, 300))
     premul.operation = "MULTIPLY"
-    colour = _attribute(tree, N_COLOUR, LIGHT_COLOUR, (-900, 450))
+    colour = _attribute(tree, N_COLOUR, LIGHT_COLOUR, (-1100, 450))
+    # The light's colour temperature (Blender multiplies its colour by the blackbody colour of unit luminance
+    # when Use Temperature is on; the Blackbody node is that colour, measured within 0.005 in chromaticity)
+    temp = _attribute(tree, N_TEMP, LIGHT_TEMPERATURE, (-1300, 700))
+    use_temp = _attribute(tree, N_USE_TEMP, LIGHT_USE_TEMPERATURE, (-1300, 850))
+    bb = _node(tree, N_BLACKBODY, "ShaderNodeBlackbody", (-1100, 700))
+    mix = _node(tree, N_TEMP_MIX, "ShaderNodeMix", (-900, 700))
+    mix.data_type = "RGBA"
+    mix_a, mix_b = (next(x for x in mix.inputs if x.name == n and x.type == "RGBA") for n in ("A", "B"))
+    mix_a.default_value = (1.0, 1.0, 1.0, 1.0)
+    light_rgb = _node(tree, N_LIGHT_RGB, "ShaderNodeVectorMath", (-750, 500))
+    light_rgb.operation = "MULTIPLY"
     tint = _node(tree, N_TINT, "ShaderNodeVectorMath", (-600, 500))
     tint.operation = "MULTIPLY_ADD"          # colour x t + (1 - t): t = 1 tints, t = 0 leaves the sprite
     tinted = _node(tree, N_TINTED, "ShaderNodeVectorMath", (-400, 350))
@@ -204,7 +219,12 @@ def _build_material(mat) -> None:
     out = _node(tree, N_OUT, "ShaderNodeOutputMaterial", (300, 0))
     out.target = "ALL"
     links.new(tex.outputs["Color"], premul.inputs[0])
-    links.new(colour.outputs["Vector"], tint.inputs[0])
+    links.new(temp.outputs["Fac"], bb.inputs["Temperature"])
+    links.new(bb.outputs["Color"], mix_b)
+    links.new(use_temp.outputs["Fac"], mix.inputs["Factor"])
+    links.new(colour.outputs["Vector"], light_rgb.inputs[0])
+    links.new(next(x for x in mix.outputs if x.type == "RGBA"), light_rgb.inputs[1])
+    links.new(light_rgb.outputs["Vector"], tint.inputs[0])
     links.new(premul.outputs["Vector"], tinted.inputs[0])
     links.new(tint.outputs["Vector"], tinted.inputs[1])
     links.new(tinted.outputs["Vector"], emit.inputs["Color"])

@@ -150,3 +150,39 @@ def test_flame_follows_the_lights_power_and_colour_live(ldrm, tmp_path, change):
         ratio = after.sum(axis=(0, 1)) / before.sum(axis=(0, 1))
         print(f"colour (0.25, 1, 0.45): flame RGB x{np.round(ratio, 4)}")
         assert np.allclose(ratio, (0.25, 1.0, 0.45), rtol=1e-3)
+
+
+CHROMA_TOL = 0.01   # rgb / sum, flame against wall (measured identical to 4 decimals on 4.5, 5.2, 5.3)
+
+
+def test_flame_takes_the_lights_colour_temperature(ldrm, tmp_path):
+    """With Use Temperature on, Blender tints the light by the blackbody colour; the flame follows, live: the
+    flame's colour changes as the wall's does (chromaticity within CHROMA_TOL), its brightness with it."""
+    scene, torch = _torch_scene(tmp_path)
+    bh.cycles(scene, res=RES, samples=8)
+    light = torch.data
+    planes = _planes(ldrm, torch)
+    others = [o for o in scene.objects if o.type == "MESH" and o not in planes]
+
+    def flame_and_wall(tag):
+        for o in others:
+            o.hide_render = True
+        flame = bh.render(tmp_path / f"flame_{tag}.exr", FRAME).astype(np.float64).sum(axis=(0, 1))
+        for o in others:
+            o.hide_render = False
+        for p in planes:
+            p.hide_render = True
+        wall = bh.render(tmp_path / f"wall_{tag}.exr", FRAME).astype(np.float64).sum(axis=(0, 1))
+        for p in planes:
+            p.hide_render = False
+        return flame, wall
+
+    flame0, wall0 = flame_and_wall("off")
+    light.use_temperature, light.temperature = True, 2000.0
+    flame1, wall1 = flame_and_wall("2000K")
+    f, w = flame1 / flame0, wall1 / wall0
+    fc, wc = f / f.sum(), w / w.sum()
+    print(f"2000 K: flame colour x{np.round(f, 3)}, wall x{np.round(w, 3)}; chromaticity {np.round(fc, 4)} vs "
+          f"{np.round(wc, 4)}")
+    assert np.abs(fc - wc).max() < CHROMA_TOL
+    assert f[0] > 2.0 * f[1] > 20.0 * f[2]       # warm, not white
