@@ -3,7 +3,7 @@
     .venv/blender-5.2/bin/python benchmarks/bench_render.py [--rounds 3] [--only cost,samples,aa,shadowmap,fidelity]
                                                  [--plot out/bench_render.png] [--quick]
 
-Sections (each prints a table; the cost tables are also plotted to one PNG, drawn with numpy and OpenImageIO):
+Sections (each prints a table; the cost tables are also plotted to one PNG with matplotlib):
 
 * cost: a closed 6 x 6 x 3 m room with two pillars, 1, 2, 4 or 8 lights on a circle. Cycles (160 x 120, 32
   samples, 4 bounces): plain point lights against LDRM lights projecting 64, 256 and 1024-texel maps (paper
@@ -23,6 +23,7 @@ one render while CPU time stayed within 10 %. Ratios are still noisy to about +-
 """
 
 import argparse
+import importlib
 import math
 import os
 import statistics
@@ -34,11 +35,12 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, os.path.join(ROOT, "scripts"))
 sys.path.insert(0, ROOT)
-from blender_env import bpy, exit_process, install_extension  # noqa: E402
+from blender_env import MODULE, bpy, exit_process, install_extension  # noqa: E402
 
 import numpy as np  # noqa: E402
 
 LUMA = np.array([0.2126, 0.7152, 0.0722])
+EEVEE = ["BLENDER_EEVEE"]  # this Blender's EEVEE engine id, set in main() from the extension's compat module
 RES = (160, 120)
 
 
@@ -105,9 +107,29 @@ def _positions(n):
             for k in range(n)]
 
 
-def add_variant(scene, name, n, radius=0.0, map_file=None, spots=0, bake_dir=None):
+def noise_light_tree(light):
+    """The artist's procedural alternative to an LDRM: Noise Texture (4D, scale 3, detail 3) of the light-local
+    direction -> Color Ramp (dark red to warm white) -> Emission, in the light's node tree (Cycles only)."""
+    compat = importlib.import_module(MODULE + ".compat")
+    tree = compat.ensure_light_tree(light)
+    coord = tree.nodes.new("ShaderNodeTexCoord")
+    noise = tree.nodes.new("ShaderNodeTexNoise")
+    noise.noise_dimensions = "4D"
+    noise.inputs["Scale"].default_value, noise.inputs["Detail"].default_value = 3.0, 3.0
+    noise.inputs["W"].default_value = 1.7
+    ramp = tree.nodes.new("ShaderNodeValToRGB")
+    ramp.color_ramp.elements[0].color = (0.6, 0.15, 0.02, 1.0)
+    ramp.color_ramp.elements[1].color = (1.4, 1.0, 0.7, 1.0)
+    emit = tree.nodes.new("ShaderNodeEmission")
+    tree.links.new(coord.outputs["Normal"], noise.inputs["Vector"])
+    tree.links.new(noise.outputs["Fac"], ramp.inputs["Fac"])
+    tree.links.new(ramp.outputs["Color"], emit.inputs["Color"])
+    compat.set_light_tree_enabled(light, True, emit.outputs["Emission"])
+
+
+def add_variant(scene, name, n, radius=0.0, map_file=None, spots=0, bake_dir=None, noise=False):
     """A collection of ``n`` lights: plain, projecting ``map_file`` (baked into ``bake_dir`` if not given), and
-    with an EEVEE cluster of ``spots`` fitted to it."""
+    with an EEVEE cluster of ``spots`` fitted to it; or (``noise``) with the procedural Noise-4D light tree."""
     coll = bpy.data.collections.new(name)
     scene.collection.children.link(coll)
     objs = []
@@ -118,6 +140,8 @@ def add_variant(scene, name, n, radius=0.0, map_file=None, spots=0, bake_dir=Non
         ob.location = loc
         coll.objects.link(ob)
         objs.append(ob)
+        if noise:
+            noise_light_tree(la)
         if map_file:
             bpy.context.view_layer.objects.active = ob
             assert bpy.ops.ldrm.attach(filepath=map_file, mode="SINGLE") == {"FINISHED"}
@@ -183,14 +207,15 @@ def section_cost(args, tmp):
         scene.eevee.shadow_pool_size = "1024"
         vs = [add_variant(scene, "plain", n)]
         vs += [add_variant(scene, f"map {s}", n, map_file=maps[s]) for s in maps]
+        vs.append(add_variant(scene, "noise 4D", n, noise=True))
         spot_counts = (64, 128, 256) if not args.quick else (128,)
         vs += [add_variant(scene, f"spots {c}", n, spots=c, map_file=maps[64]) for c in spot_counts]
         # Cycles ignores the spots: one cluster variant shows it (the others are the same LDRM lights)
-        names = ["plain"] + [f"map {s}" for s in maps] + ["spots 128" if 128 in spot_counts else
+        names = ["plain", "noise 4D"] + [f"map {s}" for s in maps] + ["spots 128" if 128 in spot_counts else
                                                           f"spots {spot_counts[0]}"]
         t = timed_rounds(scene, vs, names, args.rounds)
         cyc[n] = {k: t[k] / t["plain"] for k in names} | {"plain_s": t["plain"]}
-        scene.render.engine = "BLENDER_EEVEE"
+        scene.render.engine = EEVEE[0]
         scene.eevee.taa_render_samples = 16
         enames = ["plain"] + [f"spots {c}" for c in spot_counts]
         t = timed_rounds(scene, vs, enames, max(2, args.rounds - 1))
@@ -226,7 +251,7 @@ def section_samples(args, tmp):
         scene.render.engine = "CYCLES"
         scene.cycles.samples = n
         tc = timed_rounds(scene, vs, ["plain", "map 64"], max(1, args.rounds - 1))
-        scene.render.engine = "BLENDER_EEVEE"
+        scene.render.engine = EEVEE[0]
         taa, rays, steps = ps.eevee_shadow_sampling(n)
         scene.eevee.taa_render_samples, scene.eevee.shadow_ray_count, scene.eevee.shadow_step_count = taa, rays, steps
         te = timed_rounds(scene, vs, ["plain", "spots 128"], 1 if n > 33 else max(1, args.rounds - 1))
@@ -244,7 +269,7 @@ def section_aa(args, tmp):
     scene = base_scene("CYCLES", 33)
     vs = [add_variant(scene, "plain", 1, radius=0.1)]
     out = {}
-    for engine in ("CYCLES", "BLENDER_EEVEE"):
+    for engine in ("CYCLES", EEVEE[0]):
         scene.render.engine = engine
         scene.eevee.taa_render_samples = 9
         scene.eevee.shadow_ray_count = 4
@@ -265,7 +290,7 @@ def section_aa(args, tmp):
 def section_shadowmap(args, tmp):
     bpy.ops.wm.read_homefile(use_empty=True)
     scene = bpy.context.scene
-    scene.render.engine = "BLENDER_EEVEE"
+    scene.render.engine = EEVEE[0]
     scene.eevee.taa_render_samples = 4
     scene.render.resolution_x, scene.render.resolution_y = 256, 16
     scene.view_settings.view_transform = "Standard"
@@ -370,7 +395,7 @@ def section_fidelity(args, tmp):
         bpy.ops.render.render(write_still=True)
         return read_image(scene.render.filepath)[..., :3] @ LUMA
 
-    c_plain, e_plain = shot("c_plain", "CYCLES"), shot("e_plain", "BLENDER_EEVEE")
+    c_plain, e_plain = shot("c_plain", "CYCLES"), shot("e_plain", EEVEE[0])
     # EEVEE leaves a few pixels black along the room's edges (0.2 % at 64 x 64, shadow-map acne): not a pattern
     lit = (c_plain > 0.05 * c_plain.max()) & (e_plain > 0.05 * e_plain.max())
     rows = {}
@@ -384,7 +409,7 @@ def section_fidelity(args, tmp):
         for n in counts:
             la.ldrm.eevee_spots = n
             assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
-            e = shot(f"e{f}_{n}", "BLENDER_EEVEE")[lit] / e_plain[lit]
+            e = shot(f"e{f}_{n}", EEVEE[0])[lit] / e_plain[lit]
             rows[f][n] = (float(np.corrcoef(c, e)[0, 1]), float(e.mean() / c.mean()))
         bpy.ops.ldrm.eevee_disable()
     print("\nFidelity: EEVEE cluster vs Cycles LDRM, room walls normalised by a plain light in each engine "
@@ -398,93 +423,52 @@ def section_fidelity(args, tmp):
     return rows, sphere
 
 
-# ----- plot (numpy + OpenImageIO, so nothing beyond what Blender ships is needed) -------------------------------
-
-COLOURS = [(0.12, 0.47, 0.71), (1.0, 0.5, 0.05), (0.17, 0.63, 0.17), (0.84, 0.15, 0.16), (0.58, 0.4, 0.74),
-           (0.55, 0.34, 0.29), (0.5, 0.5, 0.5)]
-
-
-class Panel:
-    def __init__(self, img, x0, y0, w, h, xs, ylim, title, xlabel, ylabel, logx=False):
-        self.img, self.x0, self.y0, self.w, self.h = img, x0, y0, w, h
-        self.logx = logx
-        self.xlim = (math.log2(min(xs)), math.log2(max(xs))) if logx else (min(xs), max(xs))
-        self.ylim = ylim
-        self.texts = [(x0 + 4, y0 - 22, title, 16)]
-        self.texts.append((x0 + w // 2 - 40, y0 + h + 38, xlabel, 13))
-        self.texts.append((x0 - 52, y0 - 6, ylabel, 13))
-        img[y0:y0 + h, x0] = img[y0 + h, x0:x0 + w] = 0.0
-        for xv in xs:
-            px, _ = self.map(xv, ylim[0])
-            img[y0 + h:y0 + h + 5, int(px)] = 0.0
-            self.texts.append((int(px) - 8, y0 + h + 20, f"{xv:g}", 12))
-        for yv in np.linspace(ylim[0], ylim[1], 5):
-            _, py = self.map(xs[0], yv)
-            img[int(py), x0 - 5:x0] = 0.0
-            img[int(py), x0 + 1:x0 + w:4] = 0.8
-            self.texts.append((x0 - 44, int(py) + 5, f"{yv:.2f}", 12))
-
-    def map(self, x, y):
-        xv = math.log2(x) if self.logx else x
-        px = self.x0 + (xv - self.xlim[0]) / (self.xlim[1] - self.xlim[0] or 1) * (self.w - 10) + 5
-        py = self.y0 + self.h - (y - self.ylim[0]) / (self.ylim[1] - self.ylim[0]) * self.h
-        return px, min(max(py, self.y0), self.y0 + self.h)
-
-    def hline(self, y, colour):
-        _, py = self.map(1, y)
-        self.img[int(py), self.x0 + 1:self.x0 + self.w:2] = colour
-
-    def line(self, xs, ys, colour, label, k):
-        pts = [self.map(x, y) for x, y in zip(xs, ys)]
-        for (ax, ay), (bx, by) in zip(pts, pts[1:]):
-            n = int(max(abs(bx - ax), abs(by - ay))) * 2 + 1
-            for t in np.linspace(0, 1, n):
-                x, y = int(ax + t * (bx - ax)), int(ay + t * (by - ay))
-                self.img[y - 1:y + 1, x - 1:x + 1] = colour
-        for x, y in pts:
-            self.img[int(y) - 3:int(y) + 4, int(x) - 3:int(x) + 4] = colour
-        ly = self.y0 + 10 + 18 * k
-        self.img[ly - 2:ly + 2, self.x0 + self.w + 10:self.x0 + self.w + 30] = colour
-        self.texts.append((self.x0 + self.w + 36, ly + 5, label, 12))
-
+# ----- plot (matplotlib: the benchmarks run outside Blender) ---------------------------------------------------
 
 def write_plot(path, cost, samples):
-    import OpenImageIO as oiio
+    import matplotlib
 
-    H, W = 440, 1500
-    img = np.ones((H, W, 3), dtype=np.float32)
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
     panels = []
     if cost:
         cyc, eev = cost
-        counts = sorted(cyc)
-        for i, (d, title) in enumerate(((cyc, "Cycles: LDRM / plain point light (Fig. 12)"),
-                                        (eev, "EEVEE: LDRM cluster / plain point light"))):
-            keys = [k for k in d[counts[0]] if k not in ("plain", "plain_s")]
-            hi = max(1.6, max(d[n][k] for n in counts for k in keys) * 1.05)
-            p = Panel(img, 80 + i * 500, 50, 300, 320, counts, (0.8, hi), title, "number of lights",
-                      "time ratio")
-            p.hline(1.10 if i == 0 else 1.5, (0.85, 0.2, 0.2))
-            for k, key in enumerate(keys):
-                p.line(counts, [d[n][key] for n in counts], COLOURS[k], key, k)
-            panels.append(p)
+        panels += [("Cycles: LDRM / plain point light (Fig. 12)", cyc, 1.10, "goal 1.10x (procedural noise light)"),
+                   ("EEVEE: LDRM / plain point light", eev, 1.5, "goal 1.5x")]
+    fig, axes = plt.subplots(1, len(panels) + bool(samples), figsize=(5.2 * (len(panels) + bool(samples)), 4.2),
+                             dpi=110, squeeze=False)
+    axes = axes[0]
+    for ax, (title, d, goal, goal_label) in zip(axes, panels):
+        counts = sorted(d)
+        for key in [k for k in d[counts[0]] if k not in ("plain", "plain_s")]:
+            ax.plot(counts, [d[n][key] for n in counts], marker="o", label=key)
+        ax.axhline(goal, color="0.3", linestyle="--", linewidth=1, label=goal_label)
+        ax.axhline(1.0, color="0.6", linewidth=0.8)
+        ax.set_xscale("log", base=2)
+        ax.set_xticks(counts, [str(n) for n in counts])
+        ax.set_xlabel("number of lights")
+        ax.set_ylabel("render CPU time / plain point lights")
+        ax.set_title(title, fontsize=10)
+        ax.grid(True, color="0.9")
+        ax.legend(fontsize=7, frameon=False)
     if samples:
+        ax = axes[-1]
         ns = sorted(samples)
-        ratios = [samples[n][1] for n in ns] + [samples[n][3] for n in ns]
-        p = Panel(img, 1080, 50, 260, 320, ns, (0.8, max(1.6, max(ratios) * 1.05)),
-                  "LDRM / plain vs shadow samples (Fig. 14)", "shadow samples", "time ratio", logx=True)
-        p.line(ns, [samples[n][1] for n in ns], COLOURS[0], "Cycles", 0)
-        p.line(ns, [samples[n][3] for n in ns], COLOURS[1], "EEVEE", 1)
-        panels.append(p)
-    buf = oiio.ImageBuf(oiio.ImageSpec(W, H, 3, "float"))
-    buf.set_pixels(oiio.ROI(), img)
-    for p in panels:
-        for x, y, text, size in p.texts:
-            oiio.ImageBufAlgo.render_text(buf, int(x), int(y), text, size, "", (0.0, 0.0, 0.0))
+        ax.plot(ns, [samples[n][1] for n in ns], marker="o", label="Cycles")
+        ax.plot(ns, [samples[n][3] for n in ns], marker="o", label="EEVEE")
+        ax.axhline(1.0, color="0.6", linewidth=0.8)
+        ax.set_xscale("log")
+        ax.set_xlabel("shadow samples")
+        ax.set_ylabel("LDRM / plain")
+        ax.set_title("LDRM / plain against shadow samples (Fig. 14)", fontsize=10)
+        ax.grid(True, which="both", color="0.9")
+        ax.legend(fontsize=8, frameon=False)
+    fig.tight_layout()
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    if not buf.write(path):
-        print(f"could not write {path}: {buf.geterror()}", file=sys.stderr)
-    else:
-        print(f"\nplot: {path}")
+    fig.savefig(path, metadata={"Software": None})
+    plt.close(fig)
+    print(f"\nplot: {path}")
 
 
 def main(argv=None):
@@ -495,6 +479,7 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="fewer light counts, sample counts and frequencies")
     args = ap.parse_args(argv)
     install_extension()
+    EEVEE[0] = importlib.import_module(MODULE + ".compat").EEVEE  # BLENDER_EEVEE_NEXT on 4.5
     only = set(args.only.split(","))
     cost = samples = None
     with tempfile.TemporaryDirectory(prefix="ldrm-bench-") as tmp:
