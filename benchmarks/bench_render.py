@@ -68,6 +68,17 @@ def _box(name, lo, hi, mat, inward=False, coll=None):
     return ob
 
 
+def _black_world(scene):
+    """A black world and the Standard view transform: only the lights under test light the room."""
+    world = bpy.data.worlds.new("World")
+    scene.world = world
+    world.color = (0, 0, 0)
+    bg = world.node_tree.nodes.get("Background") if world.node_tree else None
+    if bg is not None:
+        bg.inputs["Strength"].default_value = 0.0
+    scene.view_settings.view_transform = "Standard"
+
+
 def base_scene(engine, samples):
     bpy.ops.wm.read_homefile(use_empty=True)
     scene = bpy.context.scene
@@ -82,13 +93,7 @@ def base_scene(engine, samples):
     scene.cycles.use_denoising = False
     scene.cycles.max_bounces = scene.cycles.diffuse_bounces = 4
     scene.eevee.taa_render_samples = samples
-    world = bpy.data.worlds.new("World")
-    scene.world = world
-    world.color = (0, 0, 0)
-    bg = world.node_tree.nodes.get("Background") if world.node_tree else None
-    if bg is not None:
-        bg.inputs["Strength"].default_value = 0.0
-    scene.view_settings.view_transform = "Standard"
+    _black_world(scene)
     _box("Room", (-3, -3, 0), (3, 3, 3), _material("Plaster", (0.7, 0.7, 0.7)), inward=True)
     stone = _material("Stone", (0.5, 0.45, 0.4))
     _box("Pillar A", (-1.9, 0.6, 0), (-1.5, 1.0, 2.2), stone)
@@ -366,12 +371,7 @@ def section_fidelity(args, tmp):
     scene.cycles.use_denoising = False
     scene.eevee.taa_render_samples = 1
     scene.view_settings.view_transform = "Standard"
-    world = bpy.data.worlds.new("W")
-    scene.world = world
-    world.color = (0, 0, 0)
-    bg = world.node_tree.nodes.get("Background") if world.node_tree else None
-    if bg is not None:
-        bg.inputs["Strength"].default_value = 0.0
+    _black_world(scene)
     scene.frame_start = scene.frame_end = 1
     _box("Room", (-3, -3, 0), (3, 3, 3), _material("White", (0.8, 0.8, 0.8)), inward=True)
     la = bpy.data.lights.new("Torch", "POINT")
