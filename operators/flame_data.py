@@ -12,9 +12,9 @@ a 3D look" while the LDRM does the lighting. Here:
   light colour, k x light power) + Transparent(1 - occlusion x alpha)``. The radiance follows from the light
   (:func:`radiance_per_watt`): its power and colour spread over the flame, so the fan radiates what a source of
   that power and size does, far brighter than the wall it lights. Power, exposure, colour and colour
-  temperature are read by the material itself from the plane's parent, the light object (Object attributes ``parent.data.energy`` etc.:
-  no driver, so they follow live and animated changes, e.g. the coupling keys, with auto-run off); *Tint with
-  Light Colour* off leaves the sprite's colour as baked.
+  temperature are read by the material itself from the plane's parent, the light object (Object attributes
+  ``parent.data.energy`` etc.: no driver, so they follow live and animated changes, e.g. the coupling keys,
+  with auto-run off); *Tint with Light Colour* off leaves the sprite's colour as baked.
 * Premultiplied alpha: the EXR's RGB is the emission as it is (the image is read channel-packed, so Blender
   neither divides nor multiplies by alpha); a straight-alpha PNG's colour is multiplied by its alpha first. With
   the default Occlusion 0 the emission is added over a fully transparent surface: a clean flame only adds

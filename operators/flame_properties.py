@@ -100,11 +100,13 @@ class LdrmFlameSettings(bpy.types.PropertyGroup):
             description="Key the light's power from the flame's power frame by frame, so the light flickers "
                         "in step with the flame you see (keyframes on Power; off restores the base power)"),
         "coupling_depth": FloatProperty(
-            name="Coupling Depth", default=0.5, min=0.0, max=1.0, subtype="FACTOR", update=_update(flame_data.on_coupling),
+            name="Coupling Depth", default=0.5, min=0.0, max=1.0, subtype="FACTOR",
+            update=_update(flame_data.on_coupling),
             description="How much the light follows the flame: at 1 its power swings 25% per standard deviation "
                         "of the flame's total heat, in step with the flame; 0 keeps the base power"),
         "rest_energy": FloatProperty(
-            name="Base Power", default=0.0, min=0.0, soft_max=10000.0, unit="POWER", update=_update(flame_data.on_coupling),
+            name="Base Power", default=0.0, min=0.0, soft_max=10000.0, unit="POWER",
+            update=_update(flame_data.on_coupling),
             description="The light's power the coupling modulates (the power it had when coupling was "
                         "switched on; restored when it is switched off)"),
         "coupled": BoolProperty(name="Coupled", default=False, options={"HIDDEN"},
