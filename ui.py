@@ -119,7 +119,8 @@ class DATA_PT_ldrm_flame(_LightPanel, bpy.types.Panel):
         if s.auto_size and s.auto_size_info:
             _wrapped(col, "Auto Size: " + s.auto_size_info)
         col.separator()
-        for name in ("planes", "world_height", "offset", "strength", "tint_with_light", "cast_shadow"):
+        for name in ("face_camera", "planes", "world_height", "offset", "strength", "occlusion", "tint_with_light",
+                     "cast_shadow"):
             col.prop(s, name)
         col.separator()
         col.prop(s, "couple_intensity")

@@ -54,10 +54,20 @@ def test_the_flame_stays_on_its_fuel_while_the_light_dances(ldrm, tmp_path):
     at = np.array(at)
     print(f"on a turned rig: the fan moves by {1000 * np.ptp(at, axis=0).max():.4f} mm")
     assert np.ptp(at, axis=0).max() < REST_TOL
-    # Switching the dancing shadows off and re-baking removes the fan's counter-motion with them.
+    # Changing the dancing shadows (Dancing Shadows operator, no flame re-bake): the fan follows at once.
+    torch.data.ldrm.jitter_amplitude *= 3.0
+    torch.data.ldrm.jitter_speed += 1.0
+    bh.select_only(torch)
+    assert bpy.ops.ldrm.shadow_jitter() == {"FINISHED"}
+    at = []
+    for f in range(1, 7):
+        scene.frame_set(f)
+        at.append([np.array(p.matrix_world.translation) for p in planes])
+    print(f"after new dancing shadows: the fan moves by {1000 * np.ptp(np.array(at), axis=0).max():.4f} mm")
+    assert np.ptp(np.array(at), axis=0).max() < REST_TOL
+    # Switching the dancing shadows off removes the fan's counter-motion with them (no flame re-bake needed).
     torch.data.ldrm.jitter_amplitude = 0.0
     ldrm.operators.jitter.apply_jitter(torch, scene)
-    assert bpy.ops.ldrm.bake_flame() == {"FINISHED"}
     assert all(ldrm.compat.find_fcurve(p, "delta_location", 0) is None for p in planes)
     assert all(tuple(p.delta_location) == (0.0, 0.0, 0.0) for p in planes)
 
