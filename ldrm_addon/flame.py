@@ -40,9 +40,10 @@ frames, is spread over the K blended frames.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
@@ -51,6 +52,7 @@ from numpy.typing import NDArray
 from . import lbm as _lbm
 from . import validate
 from .params import ParamsMixin
+from .params import _p as _param
 from .bake import FrameBake, Progress
 from .blackbody import LUMINANCE_REC709, BlackbodyTable
 from .errors import ParameterError
@@ -86,11 +88,9 @@ _STREAM_SWAY = 3
 _JITTER_TRIES = 8  # rejection samples per step for a point in the unit disc; all 8 miss with p = 4e-6
 
 
-def _p(default, help: str, lo=None, hi=None, soft=None, unit: str = "", lo_open: bool = False,
-       choices: tuple | None = None, models: tuple = MODELS):
-    return field(default=default, metadata={"help": help, "min": lo, "max": hi, "soft": soft or (lo, hi),
-                                            "unit": unit, "lo_open": lo_open, "choices": choices,
-                                            "models": models})
+# The one field helper of the parameter dataclasses (params._p); a flame field is read by both models unless
+# it names its own.
+_p = functools.partial(_param, models=MODELS)
 
 
 @dataclass(frozen=True)

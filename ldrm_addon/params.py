@@ -13,9 +13,17 @@ from . import validate
 from .errors import ParameterError
 
 
-def _p(default, help: str, lo=None, hi=None, soft=None, unit: str = "", lo_open: bool = False):
-    return field(default=default, metadata={"help": help, "min": lo, "max": hi, "soft": soft or (lo, hi),
-                                            "unit": unit, "lo_open": lo_open})
+def _p(default, help: str, lo=None, hi=None, soft=None, unit: str = "", lo_open: bool = False,
+       choices: tuple | None = None, models: tuple | None = None):
+    """A parameter field: default, help text (the Blender tooltip and the CLI help), range, soft range (the
+    Blender slider), unit; ``choices`` for a text field, ``models`` for the flame models that read it. Every
+    parameter dataclass (:class:`LdrmParams`, :class:`ldrm_addon.flame.FlameParams`) declares its fields with
+    this one helper."""
+    metadata = {"help": help, "min": lo, "max": hi, "soft": soft or (lo, hi), "unit": unit, "lo_open": lo_open,
+                "choices": choices}
+    if models is not None:
+        metadata["models"] = models
+    return field(default=default, metadata=metadata)
 
 
 class ParamsMixin:
