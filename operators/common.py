@@ -34,20 +34,22 @@ def ldrm_light_objects(scene, only_enabled=True) -> list:
     return out
 
 
-folder_name = naming.light_folder_name
-
-
 def _raw_folder(light) -> str:
     return light.ldrm.directory or naming.default_light_folder(light.name)
+
+
+def absolute_folder(raw: str, what: str, setting: str) -> str:
+    """``raw`` (a folder setting, maybe '//'-relative) as an absolute path; a relative one needs a saved file."""
+    if raw.startswith("//") and not bpy.data.filepath:
+        raise BakeIOError(f"save the blend file first: {what} to a folder relative to it ({raw}); or set an "
+                          f"absolute {setting}")
+    return os.path.normpath(bpy.path.abspath(raw))
 
 
 def bake_folder(light) -> str:
     """Absolute bake folder of ``light``: its Bake Folder, or //ldrm/<light name>/."""
     raw = _raw_folder(light)
-    if raw.startswith("//") and not bpy.data.filepath:
-        raise BakeIOError("save the blend file first: the bake goes to a folder relative to it "
-                          f"({raw}); or set an absolute Bake Folder")
-    path = os.path.normpath(bpy.path.abspath(raw))
+    path = absolute_folder(raw, "the bake goes", "Bake Folder")
     for other in bpy.data.lights:
         if other == light or getattr(other, "ldrm", None) is None or not other.ldrm.enabled:
             continue

@@ -50,7 +50,8 @@ from ..ldrm_addon.errors import BakeIOError, LdrmError, ParameterError
 from ..ldrm_addon.flame import PATTERN_EXR, PATTERN_PNG
 from ..node_groups import light_tree
 from .. import compat
-from .common import _raw_folder, folder_name
+from ..ldrm_addon import naming
+from .common import _raw_folder, absolute_folder
 
 COLLECTION = "LDRM Flames"
 PLANE_TAG = "ldrm_flame_plane"       # custom property on managed plane objects: the plane's index in its fan
@@ -89,7 +90,7 @@ NODES = (N_TEX, N_PREMUL, N_COLOUR, N_TINT, N_TINTED, N_EMIT, N_POWER, N_EXPOSUR
 # ----- where the frames go ------------------------------------------------------------------------------------
 
 def _raw_flame_folder(light) -> str:
-    return light.ldrm_flame.directory or f"//ldrm/{folder_name(light.name)}_flame/"
+    return light.ldrm_flame.directory or naming.default_light_folder(light.name, "_flame")
 
 
 def _abs(raw: str) -> str:
@@ -99,10 +100,7 @@ def _abs(raw: str) -> str:
 def flame_folder(light) -> str:
     """Absolute flame folder of ``light``: its Flame Folder, or //ldrm/<light name>_flame/."""
     raw = _raw_flame_folder(light)
-    if raw.startswith("//") and not bpy.data.filepath:
-        raise BakeIOError("save the blend file first: the flame frames go to a folder relative to it "
-                          f"({raw}); or set an absolute Flame Folder")
-    path = os.path.normpath(bpy.path.abspath(raw))
+    path = absolute_folder(raw, "the flame frames go", "Flame Folder")
     key = os.path.normcase(path)
     for other in bpy.data.lights:
         if getattr(other, "ldrm", None) is None:
