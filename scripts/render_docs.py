@@ -31,6 +31,9 @@ from blender_env import BUILD, MODULE, ROOT, bpy, exit_process, install_extensio
 import numpy as np  # noqa: E402
 
 sys.path.insert(0, ROOT)
+sys.path.insert(0, os.path.join(ROOT, "tests", "blender"))
+import blender_helpers as bh  # noqa: E402  (the scene helpers the render tests use)
+
 WORK = os.path.join(BUILD, "docs")
 
 
@@ -123,14 +126,7 @@ def stage(scene, lights, frames=(12, 12)):
 
 
 def point_light(name, location, energy, radius=0.05):
-    light = bpy.data.lights.new(name, "POINT")
-    light.energy = energy
-    light.shadow_soft_size = radius
-    obj = bpy.data.objects.new(name, light)
-    obj.location = location
-    bpy.context.scene.collection.objects.link(obj)
-    bpy.context.view_layer.objects.active = obj
-    return obj
+    return bh.add_point_light(name, energy, location, radius)
 
 
 # ----- the pictures ----------------------------------------------------------------------------------------
@@ -245,21 +241,32 @@ def do_presets(out):
         render(scene, path)
 
 
+def _bake_sample(scene):
+    """Bake every LDRM light of the open sample and its flame (uncoupled: the picture shows the rest power)."""
+    ext = _ext()
+    assert bpy.ops.ldrm.bake(all_lights=True) == {"FINISHED"}
+    for obj in ext.operators.common.ldrm_light_objects(scene):
+        if obj.data.ldrm_flame.enabled:
+            obj.data.ldrm_flame.couple_intensity = False
+            ext.operators.flame.bake_flame_for(obj, scene)
+
+
+def _open_sample(name, copy_name, bake: bool):
+    """Open a copy of sample_blends/<name>.blend (bakes go beside the copy), frame 12 only; bake it if asked."""
+    os.makedirs(WORK, exist_ok=True)
+    blend = os.path.join(WORK, copy_name + ".blend")
+    shutil.copyfile(os.path.join(ROOT, "sample_blends", name + ".blend"), blend)
+    bpy.ops.wm.open_mainfile(filepath=blend)
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 12, 12
+    if bake:
+        _bake_sample(scene)
+    return scene
+
+
 def do_samples(out):
     for name in ("candle_table", "campfire"):
-        src = os.path.join(ROOT, "sample_blends", name + ".blend")
-        os.makedirs(WORK, exist_ok=True)
-        blend = os.path.join(WORK, name + ".blend")
-        shutil.copyfile(src, blend)
-        bpy.ops.wm.open_mainfile(filepath=blend)
-        scene = bpy.context.scene
-        scene.frame_start, scene.frame_end = 12, 12
-        ext = _ext()
-        assert bpy.ops.ldrm.bake(all_lights=True) == {"FINISHED"}
-        for obj in ext.operators.common.ldrm_light_objects(scene):
-            if obj.data.ldrm_flame.enabled:
-                obj.data.ldrm_flame.couple_intensity = False
-                ext.operators.flame.bake_flame_for(obj, scene)
+        scene = _open_sample(name, name, bake=True)
         scene.cycles.samples = 32
         scene.render.resolution_x, scene.render.resolution_y = 320, 180
         scene.render.image_settings.compression = 100
@@ -268,13 +275,7 @@ def do_samples(out):
 
 
 def do_closeup(out):
-    src = os.path.join(ROOT, "sample_blends", "torch_corridor.blend")
-    os.makedirs(WORK, exist_ok=True)
-    blend = os.path.join(WORK, "corridor_closeup.blend")
-    shutil.copyfile(src, blend)
-    bpy.ops.wm.open_mainfile(filepath=blend)
-    scene = bpy.context.scene
-    scene.frame_start, scene.frame_end = 12, 12
+    scene = _open_sample("torch_corridor", "corridor_closeup", bake=False)
     torch = scene.objects["Torch"]
     cam = scene.camera
     # a third of the way down the corridor, looking at the near torch on the left wall from the room
@@ -285,12 +286,7 @@ def do_closeup(out):
     cam.data.lens = 35.0
     scene.render.resolution_x, scene.render.resolution_y = 320, 240
     scene.view_settings.exposure = -2.0   # the wall 10 cm behind the flame would be white at the sample's exposure
-    ext = _ext()
-    assert bpy.ops.ldrm.bake(all_lights=True) == {"FINISHED"}
-    for obj in ext.operators.common.ldrm_light_objects(scene):
-        if obj.data.ldrm_flame.enabled:
-            obj.data.ldrm_flame.couple_intensity = False
-            ext.operators.flame.bake_flame_for(obj, scene)
+    _bake_sample(scene)
     scene.cycles.samples = 32
     scene.render.image_settings.compression = 100
     scene.frame_set(12)

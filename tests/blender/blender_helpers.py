@@ -164,19 +164,21 @@ def add_camera(location, rotation, lens=30.0, pano=False):
     return obj
 
 
-def render(path, frame=None):
-    """Render the scene to a float EXR at ``path`` and return its pixels (H, W, 3) float32, top row first."""
+def render(path, frame=None, alpha=False):
+    """Render the scene to a float EXR at ``path`` and return its pixels (H, W, 3) float32, top row first
+    (``alpha``: RGBA, (H, W, 4))."""
     from ldrm_addon.imageio import read_image
 
     scene = bpy.context.scene
     if frame is not None:
         scene.frame_set(frame)
     scene.render.image_settings.file_format = "OPEN_EXR"
-    scene.render.image_settings.color_mode = "RGB"
+    scene.render.image_settings.color_mode = "RGBA" if alpha else "RGB"
     scene.render.image_settings.color_depth = "32"
     scene.render.filepath = str(path)
     bpy.ops.render.render(write_still=True)
-    return read_image(path)[..., :3]
+    px = read_image(path)
+    return px if alpha else px[..., :3]
 
 
 def equirect_directions(width, height):

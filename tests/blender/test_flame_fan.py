@@ -159,16 +159,7 @@ def test_bake_flame_errors(ldrm, tmp_path):
 # ----- renders ---------------------------------------------------------------------------------------------
 
 def _render_rgba(path, frame):
-    from ldrm_addon.imageio import read_image
-
-    scene = bpy.context.scene
-    scene.frame_set(frame)
-    scene.render.image_settings.file_format = "OPEN_EXR"
-    scene.render.image_settings.color_mode = "RGBA"
-    scene.render.image_settings.color_depth = "32"
-    scene.render.filepath = str(path)
-    bpy.ops.render.render(write_still=True)
-    return read_image(path).astype(np.float64)
+    return bh.render(path, frame, alpha=True).astype(np.float64)
 
 
 MARGIN = 8  # px of empty film around the sprite in the front view

@@ -1,5 +1,6 @@
 """Tests of ldrm_addon.blackbody: Planck's law, the Planckian locus, Rec. 709 colours and the heat LUT."""
 
+import os
 import warnings
 
 import numpy as np
@@ -87,20 +88,8 @@ COLOUR_XY = np.array([
 # method="CIE 2000"), the rgb from this engine ("none", "clip", "hue"), clip = max("none", 0) as is (what
 # Blender's Blackbody node does) and renormalised to luminance 1. Columns: T, add white ("clip"), per-channel
 # clip, per-channel clip at luminance 1, "hue".
-GAMUT_DE00 = np.array([
-    (300, 22.825201, 11.801280, 9.027661, 9.027661),
-    (440, 22.552531, 10.818751, 8.465941, 8.465941),
-    (500, 22.249351, 10.115190, 8.136022, 8.136022),
-    (600, 21.353827, 9.191824, 7.977568, 7.977568),
-    (700, 19.670628, 9.133544, 8.627160, 8.627160),
-    (800, 16.576046, 10.059756, 9.966264, 8.812021),
-    (900, 11.375953, 11.552966, 11.580767, 8.575969),
-    (1000, 10.769001, 12.316700, 12.323522, 8.069452),
-    (1200, 8.422986, 10.036683, 10.045175, 6.444693),
-    (1500, 4.606926, 5.794327, 5.803112, 3.738663),
-    (1700, 2.209849, 2.851182, 2.857177, 1.873244),
-    (1900, 0.004155, 0.005442, 0.005457, 0.003667),
-])
+GAMUT_DE00 = np.loadtxt(os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "gamut_de00.csv"),
+                        delimiter=",", comments="#")
 # The engine's mapping is a bisection to full float64 precision: its CIEDE2000 reproduces the table to round-off.
 TOL_DE00 = 1e-6
 # colour-science 0.4.7's CIEDE2000 of 12 Lab pairs from np.random.default_rng(2005) (see random_lab_pairs).
