@@ -14,7 +14,7 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, Po
 from ..ldrm_addon.flame import FlameParams
 from ..ldrm_addon.params import field_info
 from . import flame_data
-from .param_props import engine_properties, engine_values
+from .param_props import engine_properties, engine_values, light_settings_registration
 
 # Engine fields whose Blender name would clash with a Blender-only setting get a clearer label.
 _LABELS = {"width": "Sprite Width", "height": "Sprite Height", "t_min": "Cool Temperature",
@@ -145,14 +145,4 @@ def model_fields(model: str) -> list[str]:
 
 
 classes = (LdrmFlameSettings,)
-_register, _unregister = bpy.utils.register_classes_factory(classes)
-
-
-def register():
-    _register()
-    bpy.types.Light.ldrm_flame = PointerProperty(type=LdrmFlameSettings)
-
-
-def unregister():
-    del bpy.types.Light.ldrm_flame
-    _unregister()
+register, unregister = light_settings_registration(LdrmFlameSettings, "ldrm_flame")

@@ -13,6 +13,25 @@ from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty
 from ..ldrm_addon.params import field_info
 
 
+def light_settings_registration(settings_cls, attr: str):
+    """``(register, unregister)`` of a light's settings group: the class, and ``bpy.types.Light.<attr>`` pointing
+    at it (added after the class is registered, removed before it is unregistered)."""
+    import bpy
+    from bpy.props import PointerProperty
+
+    _register, _unregister = bpy.utils.register_classes_factory((settings_cls,))
+
+    def register():
+        _register()
+        setattr(bpy.types.Light, attr, PointerProperty(type=settings_cls))
+
+    def unregister():
+        delattr(bpy.types.Light, attr)
+        _unregister()
+
+    return register, unregister
+
+
 def engine_properties(cls, labels: dict | None = None, skip: tuple = (), choice_labels: dict | None = None,
                       extra: dict | None = None) -> dict:
     """One property per field of ``cls`` (except ``skip``): fields with ``choices`` become enums, bools

@@ -15,7 +15,7 @@ from ..ldrm_addon.cluster import DEFAULT_COUNT, MAX_COUNT
 from ..ldrm_addon.params import LdrmParams
 from ..node_groups import light_tree
 from . import finish
-from .param_props import engine_properties, engine_values
+from .param_props import engine_properties, engine_values, light_settings_registration
 
 # Engine fields whose value comes from the scene, not from the light.
 _FROM_SCENE = ("fps",)
@@ -108,14 +108,4 @@ def ldrm_params(light: bpy.types.Light, scene: bpy.types.Scene) -> LdrmParams:
 
 
 classes = (LdrmLightSettings,)
-_register, _unregister = bpy.utils.register_classes_factory(classes)
-
-
-def register():
-    _register()
-    bpy.types.Light.ldrm = PointerProperty(type=LdrmLightSettings)
-
-
-def unregister():
-    del bpy.types.Light.ldrm
-    _unregister()
+register, unregister = light_settings_registration(LdrmLightSettings, "ldrm")
