@@ -10,7 +10,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import re
 import shutil
 import socket
 import sys
@@ -20,7 +19,7 @@ from typing import Callable, Iterator
 
 import numpy as np
 
-from . import __version__, validate
+from . import __version__, naming, validate
 from .errors import BakeIOError, CancelledError, ParameterError
 from .imageio import atomic_target, read_json, sha256_file, write_image, write_json
 from .ldrm import LdrmGenerator
@@ -28,18 +27,12 @@ from .params import LdrmParams
 
 __all__ = ["MANIFEST", "LDRM_PATTERN", "FrameBake", "bake_ldrm", "frame_file", "write_frame", "load_manifest"]
 
-MANIFEST = "manifest.json"
-LDRM_PATTERN = "ldrm_{frame:04d}.exr"
-_OURS = re.compile(r"^(manifest\.json|[a-z]+_-?\d+\.(exr|png))$")
+# File and folder names have one authority, naming.py; the bake uses (and re-exports) its names.
+MANIFEST = naming.MANIFEST
+LDRM_PATTERN = naming.LDRM_PATTERN
+frame_file = naming.frame_file
 
 Progress = Callable[[int, int, int], None]  # (frames done, frames total, frame just written)
-
-
-def frame_file(pattern: str, frame: int) -> str:
-    if frame < 0:
-        raise ParameterError(f"frame {frame} is negative; Blender image sequences need frame numbers >= 0, "
-                             f"so move the scene's frame range to start at 0 or later")
-    return pattern.format(frame=frame)
 
 
 def write_frame(folder: str | os.PathLike, pattern: str, frame: int, pixels: np.ndarray, extra: dict, bits: str,
@@ -93,7 +86,7 @@ class FrameBake:
             atomic_target(self.out_dir)  # the folder that will hold the bake folder
         except BakeIOError as exc:
             raise BakeIOError(f"cannot bake into {self.out_dir}: {exc}") from exc
-        self.staging = self.out_dir.parent / f".{self.out_dir.name}.partial"
+        self.staging = Path(naming.staging_folder(self.out_dir))
         self.pattern, self.compute, self.bits, self.worker = pattern, compute, bits, worker
         self.write_options = dict(write_options or {})  # extra write_image keywords (e.g. straight alpha)
         self.manifest = dict(manifest)
@@ -189,7 +182,7 @@ class FrameBake:
     @staticmethod
     def _check_foreign(folder: Path) -> None:
         if folder.is_dir():
-            foreign = [p.name for p in folder.iterdir() if not _OURS.match(p.name)]
+            foreign = [p.name for p in folder.iterdir() if not naming.is_bake_file(p.name)]
             if foreign:
                 raise BakeIOError(f"{folder} holds files that are not part of a bake ({', '.join(sorted(foreign)[:3])}"
                                   f"{'...' if len(foreign) > 3 else ''}); choose an empty or bake-only folder")

@@ -50,6 +50,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import lbm as _lbm
+from . import naming
 from . import validate
 from .params import ParamsMixin
 from .params import _p as _param
@@ -76,8 +77,8 @@ LBM_MARGIN = 16
 MAX_BYTES = _lbm.MAX_BYTES
 #: Loops whose raw frames need less than this are kept in memory during a bake instead of re-simulated.
 LOOP_CACHE_BYTES = 256 * 2 ** 20
-PATTERN_EXR = "flame_{frame:04d}.exr"
-PATTERN_PNG = "flame_{frame:04d}.png"
+PATTERN_EXR = naming.FLAME_PATTERN_EXR  # file names: naming.py
+PATTERN_PNG = naming.FLAME_PATTERN_PNG
 
 _MASK64 = (1 << 64) - 1
 _GOLDEN = 0x9E3779B97F4A7C15
