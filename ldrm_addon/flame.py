@@ -39,11 +39,8 @@ frames, is spread over the K blended frames.
 
 from __future__ import annotations
 
-import dataclasses
-import functools
 import math
 import os
-from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
@@ -52,8 +49,9 @@ from numpy.typing import NDArray
 from . import lbm as _lbm
 from . import naming
 from . import validate
-from .params import ParamsMixin
-from .params import _p as _param
+# The flame's parameters live with the engine's other parameter dataclasses (params.py); re-exported here.
+from .params import (CLASSIC_RISE, FILE_FORMATS, LBM_RISE_FRACTION, MODELS, FlameParams,  # noqa: F401
+                     scaled)
 from .bake import FrameBake, Progress
 from .blackbody import LUMINANCE_REC709, BlackbodyTable
 from .errors import ParameterError
@@ -64,13 +62,6 @@ __all__ = ["FlameParams", "MODELS", "FILE_FORMATS", "CLASSIC_RISE", "HALF_MAX", 
            "LbmFire", "FlameSequence", "flame_rgba", "srgb_encode", "flame_manifest", "flame_frame_bake",
            "bake_flame", "hash_uniform", "scaled", "edge_window"]
 
-MODELS = ("classic", "lbm")
-FILE_FORMATS = ("exr", "png8", "png16")
-#: Listing 1 moves heat up by 3/4 cell per step: the four samples sit at dy = -1, +1, +1, +2 below the cell.
-CLASSIC_RISE = 0.75
-#: Fraction of the free-fall bound at which the LBM flame front rises (measured at the defaults, 128 x 256:
-#: the starting plume's cap climbs at 0.04 px/step); only used to size the warm-up.
-LBM_RISE_FRACTION = 0.2
 #: Smallest margin of the LBM domain: the sponge layer of the open boundaries lives in it.
 LBM_MARGIN = 16
 #: Memory limit of one flame simulation, bytes (the LBM solver has its own, equal, limit).
@@ -87,184 +78,6 @@ _STREAM_JITTER = 1
 _STREAM_FALLOFF = 2
 _STREAM_SWAY = 3
 _JITTER_TRIES = 8  # rejection samples per step for a point in the unit disc; all 8 miss with p = 4e-6
-
-
-# The one field helper of the parameter dataclasses (params._p); a flame field is read by both models unless
-# it names its own.
-_p = functools.partial(_param, models=MODELS)
-
-
-@dataclass(frozen=True)
-class FlameParams(ParamsMixin):
-    """Everything that decides a flame sprite bake's pixels (paper section 5.6).
-
-    Lengths are in pixels of the output image (one lattice cell per pixel); ``models`` in a field's metadata
-    says which model reads it.
-    """
-
-    model: str = _p("classic", "Simulation: 'classic' is the paper's lattice fire (Listing 1, fast, soft "
-                               "flames); 'lbm' is a lattice-Boltzmann flow with buoyancy (slower, curling "
-                               "tongues and eddies)", choices=MODELS)
-    width: int = _p(128, "Sprite width in pixels", 8, 4096, (32, 1024), "px")
-    height: int = _p(256, "Sprite height in pixels; flames rise toward the top of the image", 8, 4096,
-                     (32, 2048), "px")
-    seed: int = _p(0, "Random seed of the source jitter. Flames with different seeds flicker independently",
-                   0, 2 ** 31 - 1)
-    start_frame: int = _p(1, "Frame that shows the flame right after the warm-up; later frames follow it",
-                          0, 1_048_574, (0, 1000))
-    warmup: float = _p(2.0, "Warm-up before the start frame, in rise times (the steps heat needs to rise "
-                            "through the image), so the first frame already shows a developed flame",
-                       0.0, 100.0, (0.5, 5.0))
-    steps_per_frame: int = _p(2, "Classic model: simulation steps between frames. More steps make the "
-                                 "flame move faster", 1, 10000, (1, 8), models=("classic",))
-    lbm_steps_per_frame: int = _p(24, "LBM model: simulation steps between frames. More steps make the "
-                                      "flame move faster", 1, 100000, (4, 100), models=("lbm",))
-    loop: bool = _p(False, "Make the sequence a seamless loop of loop_frames frames (frame numbers wrap "
-                           "around), cross-fading loop_blend frames at the seam")
-    loop_frames: int = _p(48, "Length of the loop in frames", 2, 100000, (12, 250))
-    loop_blend: int = _p(12, "Frames cross-faded at the loop seam; more hides the seam better but shows "
-                             "a double flame for longer", 1, 99999, (4, 24))
-    source_x: float = _p(0.5, "Horizontal position of the heat source, as a fraction of the width "
-                              "(0 left edge, 1 right edge)", 0.0, 1.0)
-    source_y: float = _p(0.08, "Height of the heat source above the bottom edge, as a fraction of the "
-                               "height", 0.0, 1.0, (0.0, 0.3))
-    radius: float = _p(10.0, "Radius of the heat source circle", 0.5, 4096.0, (2.0, 64.0), "px")
-    turbulence: float = _p(4.0, "Radius within which the source centre jumps every step; larger values "
-                                "give a more turbulent flame (paper Figure 10)", 0.0, 4096.0, (0.0, 32.0), "px")
-    sway: float = _p(8.0, "How far the source wanders from side to side, smoothly, on top of its per-step "
-                          "jitter: the tongues lean and curl instead of standing still. 0 is Listing 1 as "
-                          "written (white jitter only, a nearly steady flame)", 0.0, 4096.0, (0.0, 32.0), "px")
-    sway_period: float = _p(20.0, "Frames between the sway's turns; longer is a calmer, slower sway", 0.5, 1.0e5,
-                            (2.0, 100.0), "frames")
-    falloff_noise: float = _p(0.0, "Noise in the source falloff (paper Figure 11, right): 0 is the smooth "
-                                   "radial falloff, 1 breaks it into speckles for a rougher flame", 0.0, 1.0)
-    heat: float = _p(0.5, "Classic model: heat added per step at the source centre (Listing 1 'heat')",
-                     0.0, 64.0, (0.05, 4.0), models=("classic",))
-    life: float = _p(0.985, "Classic model: fraction of heat kept per step (Listing 1 'life'); higher "
-                            "values give taller flames", 0.0, 1.0, (0.95, 1.0), models=("classic",))
-    lbm_tau: float = _p(0.505, "LBM model: relaxation time; closer to 0.5 means lower viscosity and "
-                              "livelier eddies", _lbm.TAU_MIN, 2.0, (0.501, 0.8), models=("lbm",))
-    lbm_speed: float = _p(0.2, "LBM model: buoyancy as the speed a fully hot parcel would reach rising "
-                               "through the domain, in pixels per step (at most 0.2, Mach 0.35)",
-                          0.0, _lbm.U_MAX, (0.02, 0.2), "px/step", lo_open=True, models=("lbm",))
-    lbm_smagorinsky: float = _p(0.12, "LBM model: Smagorinsky constant of the eddy viscosity that keeps "
-                                      "violent flows stable (0 switches it off)", 0.0, 0.5, (0.0, 0.2),
-                                models=("lbm",))
-    lbm_diffusivity: float = _p(0.002, "LBM model: heat diffusivity; higher blurs the flame",
-                                _lbm.KAPPA_MIN, 1.0, (0.001, 0.05), "px^2/step", models=("lbm",))
-    lbm_cooling: float = _p(0.001, "LBM model: Newtonian cooling per step: each step multiplies the "
-                                   "temperature by 1 - k, so (1 - k)^t after t steps, a little below "
-                                   "exp(-k t) (0.5 % after 100 steps at k = 0.01); higher gives shorter flames",
-                            0.0, 0.5, (0.0, 0.02), "1/step", models=("lbm",))
-    lbm_source_rate: float = _p(0.5, "LBM model: how strongly the source heats the gas under it per step "
-                                     "(1 sets it to full heat)", 0.0, 1.0, models=("lbm",))
-    t_min: float = _p(1000.0, "Colour temperature of heat 0, in kelvin", 1.0, 1.0e5, (800.0, 3000.0), "K")
-    t_max: float = _p(2000.0, "Colour temperature of heat 1, in kelvin", 1.0, 1.0e5, (800.0, 6500.0), "K")
-    intensity: float = _p(1.0, "Luminance of the hottest pixels (heat 1)", 0.0, 1000.0, (0.1, 10.0))
-    gamma: float = _p(1.5, "Shape of the heat-to-brightness curve intensity * heat^gamma; above 1 keeps the "
-                           "cool edges dim", 0.05, 10.0, (0.5, 4.0))
-    alpha_gain: float = _p(2.0, "Opacity per unit heat, alpha = min(1, alpha_gain * heat); 0 gives a "
-                                "purely additive sprite", 0.0, 1000.0, (0.0, 10.0))
-    design_width: int = _p(128, "Width of the sprite the flame's lengths (radius, turbulence, sway, margin), "
-                                "steps and rates are given at. A sprite of another size shows the same flame "
-                                "scaled to fit it, so it is never cut by its sprite. 0 (with design_height 0): "
-                                "lengths are in this sprite's pixels", 0, 4096, (0, 1024), "px")
-    design_height: int = _p(256, "Height of the sprite the flame's lengths, steps and rates are given at (see "
-                                 "design_width)", 0, 4096, (0, 2048), "px")
-    edge_fade: float = _p(0.06, "Band along the sprite's border, as a fraction of its smaller side, over which "
-                                "whatever of the flame reaches the border fades out smoothly, so no edge is ever "
-                                "cut (0: off)", 0.0, 0.5, (0.0, 0.1))
-    margin: int = _p(16, "Simulated pixels beyond the left, right and top edges, so flames that reach an "
-                         "edge leave the image instead of piling up or draining at it (the LBM model uses at "
-                         "least 16)", 0, 4096, (0, 64), "px")
-
-    _kind = "flame"
-
-    def __post_init__(self):
-        self._validate_fields()
-        if self.t_min > self.t_max:
-            raise ParameterError(f"t_min ({self.t_min:g} K) is above t_max ({self.t_max:g} K); swap them")
-        if self.loop_blend >= self.loop_frames:
-            raise ParameterError(f"loop_blend ({self.loop_blend}) must be smaller than loop_frames "
-                                 f"({self.loop_frames}); lower the blend or lengthen the loop")
-        if (self.design_width == 0) != (self.design_height == 0):
-            raise ParameterError(f"design size {self.design_width} x {self.design_height}: give both or neither "
-                                 f"(0 x 0: lengths in the sprite's own pixels)")
-        w, h = self.design_size
-        if self.radius > max(w, h):
-            raise ParameterError(f"radius ({self.radius:g} px) is larger than the image ({w} x {h}); lower it")
-
-    @property
-    def design_size(self) -> tuple[int, int]:
-        """(width, height) the lengths are given at: the design size, or the sprite's own."""
-        return (self.design_width, self.design_height) if self.design_width else (self.width, self.height)
-
-    @property
-    def fit_scale(self) -> float:
-        """How much larger a lattice cell of the design is than one of this sprite is small: the design scaled
-        by this fits the sprite (the smaller of the two ratios, so the flame fits both ways)."""
-        w, h = self.design_size
-        return min(self.width / w, self.height / h)
-
-    def resolved(self) -> "FlameParams":
-        """The same flame with every length in this sprite's pixels (design 0 x 0): the design scaled by
-        :attr:`fit_scale` (:func:`scaled`). Unchanged if the design is the sprite's own size."""
-        if not self.design_width:
-            return self
-        if self.design_size == (self.width, self.height):
-            return dataclasses.replace(self, design_width=0, design_height=0)
-        return scaled(self, self.fit_scale, self.width, self.height, clamp=True)
-
-    @property
-    def frame_steps(self) -> int:
-        """Simulation steps per frame of this model."""
-        return self.steps_per_frame if self.model == "classic" else self.lbm_steps_per_frame
-
-    @property
-    def rise_speed(self) -> float:
-        """How fast heat rises, pixels per step (classic: exactly 3/4; lbm: an estimate)."""
-        return CLASSIC_RISE if self.model == "classic" else LBM_RISE_FRACTION * self.lbm_speed
-
-    @property
-    def warmup_steps(self) -> int:
-        return int(math.ceil(self.warmup * self.height / self.rise_speed - 1e-9))
-
-
-def _steps(design: int, k: float, up: bool = False) -> int:
-    if up:
-        return max(1, int(math.ceil(design * k - 1e-9)))
-    return max(1, int(math.floor(design * k + 0.5)))  # half up (round() would take 4.5 to 4)
-
-
-def scaled(p: FlameParams, k: float, width: int, height: int, clamp: bool = False) -> FlameParams | None:
-    """The flame ``p`` (lengths in the pixels of ``p.design_size``) on a lattice k times finer, on a sprite
-    ``width`` x ``height``, with every length in that sprite's pixels (design 0 x 0); ``ldrm_addon.flame_size``
-    says what scales how and why. Where an LBM coefficient would leave the solver's stable range the result is
-    None, or with ``clamp`` the coefficient is held at the limit (a slightly more viscous flame)."""
-    changes = {"width": width, "height": height, "design_width": 0, "design_height": 0,
-               "radius": max(0.5, p.radius * k), "turbulence": p.turbulence * k, "sway": p.sway * k,
-               "margin": int(math.ceil(p.margin * k - 1e-9))}
-    if p.model == "classic":
-        changes.update(steps_per_frame=_steps(p.steps_per_frame, k), life=p.life ** (1.0 / k))
-    else:
-        # Steps round up, so the lattice speed, which absorbs the rounding, only ever falls (the default
-        # lbm_speed is already the solver's maximum).
-        s = _steps(p.lbm_steps_per_frame, k, up=True)
-        r = p.lbm_steps_per_frame / s            # new steps per old step, inverted: dt' / dt
-        speed = p.lbm_speed * k * r              # u dt / dx, in cells per step
-        coeff = k * k * r                        # nu dt / dx^2
-        tau = 0.5 + (p.lbm_tau - 0.5) * coeff
-        if tau < _lbm.TAU_MIN or speed > _lbm.U_MAX:
-            if not clamp:
-                return None
-            tau, speed = max(tau, _lbm.TAU_MIN), min(speed, _lbm.U_MAX)
-        # the heat diffusivity is held at the solver's smallest where it would fall below (a coarse lattice
-        # is then slightly more diffusive than its design; the flow's own mixing dominates there anyway)
-        changes.update(lbm_steps_per_frame=s, lbm_speed=speed, lbm_tau=tau,
-                       lbm_diffusivity=max(_lbm.KAPPA_MIN, p.lbm_diffusivity * coeff),
-                       lbm_cooling=1.0 - (1.0 - p.lbm_cooling) ** r,
-                       lbm_source_rate=1.0 - (1.0 - p.lbm_source_rate) ** r)
-    return dataclasses.replace(p, **changes)
 
 
 # ---------------------------------------------------------------------------------------------- randomness
