@@ -22,6 +22,7 @@ import os
 import sys
 
 import bpy
+import numpy as np
 
 #: (major, minor) of every supported Blender line, oldest first; keep in step with blender_manifest.toml.
 SUPPORTED_LINES = ((4, 5), (5, 2), (5, 3))
@@ -134,8 +135,6 @@ def write_keys(idblock, path: str, index: int, frames, values, interpolation: st
 
     ``interpolation`` is 'LINEAR' or 'CONSTANT'; ``group`` names the F-curve group shown in the editors.
     """
-    import numpy as np
-
     frames = np.asarray(frames, dtype=np.float64)
     values = np.asarray(values, dtype=np.float64)
     if frames.shape != values.shape or frames.ndim != 1:
