@@ -186,13 +186,13 @@ def shadowed_directions(light, scene, spacing_deg: float = SURVEY_SPACING_DEG,
                         frames: int = SURVEY_FRAMES) -> np.ndarray:
     """Light-local directions (n, 3) in which something is in the light's shadow, from every object using the
     light, at ``frames`` frames spread over the scene's range: rays on a Fibonacci sphere ``spacing_deg`` apart
-    are followed through the scene; a ray that meets a surface facing the light behind a shadow caster marks its
-    direction. Objects that cast no shadow (the flame fan, hidden objects) and the light's own helpers are seen
-    through."""
+    are followed through the scene; a ray that meets a surface behind a shadow caster marks its direction.
+    Objects that cast no shadow (the flame fan, objects hidden from the render) are seen through; what is
+    parented to the light (a torch handle) still casts its shadow."""
     n = int(np.ceil(4.0 * np.pi / np.radians(spacing_deg) ** 2))
     dirs = fibonacci_directions(n)
     users = _users(light)
-    skip = {o for u in users for o in u.children_recursive} | set(users)
+    skip = set(users)
     first, last = scene.frame_start, scene.frame_end
     sample = sorted({int(round(f)) for f in np.linspace(first, last, max(1, frames))})
     current = scene.frame_current

@@ -346,3 +346,7 @@ def test_only_spots_with_something_to_shadow_get_a_shadow_map(ldrm, tmp_path):
     diff = float(np.abs(surveyed - all_shadowed).mean() / all_shadowed.mean())
     print(f"surveyed vs all spots shadowed: {diff:.2e}")
     assert diff < SURVEY_TOL
+    # what is parented to the light (a torch's handle) still casts its shadow
+    pillar.parent = obj
+    pillar.matrix_parent_inverse = obj.matrix_world.inverted()
+    assert ldrm.operators.eevee.enable(obj, scene)["shadowed"] == info["shadowed"]
