@@ -51,7 +51,7 @@ from ..ldrm_addon.flame import PATTERN_EXR, PATTERN_PNG
 from ..node_groups import light_tree
 from .. import compat
 from ..ldrm_addon import naming
-from .common import _raw_folder, absolute_folder
+from .common import _raw_folder, absolute_folder, link_helper_collection
 
 COLLECTION = "LDRM Flames"
 PLANE_TAG = "ldrm_flame_plane"       # custom property on managed plane objects: the plane's index in its fan
@@ -367,9 +367,8 @@ def _collection(scene) -> bpy.types.Collection:
     if coll is None:
         coll = bpy.data.collections.new(COLLECTION)
         coll[COLLECTION_TAG] = True
-    if scene is not None and coll.name not in scene.collection.children and not any(
-            coll.name in c.children for c in scene.collection.children_recursive):
-        scene.collection.children.link(coll)
+    if scene is not None and not any(coll.name in c.children for c in scene.collection.children_recursive):
+        link_helper_collection(scene, coll)  # under "LDRM Helpers", unless the artist put it somewhere
     return coll
 
 

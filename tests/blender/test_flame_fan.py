@@ -94,7 +94,8 @@ def test_bake_flame_builds_one_fan_and_rebuilds_it(ldrm, tmp_path):
     planes = _planes(ldrm, obj)
     assert [p.name for p in planes] == ["Torch Flame 0", "Torch Flame 1", "Torch Flame 2"]
     coll = bpy.data.collections["LDRM Flames"]
-    assert coll.name in scene.collection.children
+    # grouped in the outliner under the one "LDRM Helpers" collection, with the EEVEE spots
+    assert coll.name in ldrm.operators.common.helpers_collection(scene).children
     wz = []
     for k, p in enumerate(planes):
         assert p.parent is obj and p.users_collection == (coll,)
@@ -118,7 +119,8 @@ def test_bake_flame_builds_one_fan_and_rebuilds_it(ldrm, tmp_path):
     assert s.image.source == "SEQUENCE" and s.image.alpha_mode == "CHANNEL_PACKED"
 
     before = _counts()
-    assert before == {"objects": 4, "meshes": 1, "materials": 1, "images": 1, "collections": 1}
+    # collections: "LDRM Flames" inside the one "LDRM Helpers"
+    assert before == {"objects": 4, "meshes": 1, "materials": 1, "images": 1, "collections": 2}
     for n in (5, 2, 2):
         s.planes = n
         assert bpy.ops.ldrm.bake_flame() == {"FINISHED"}
@@ -138,7 +140,7 @@ def test_every_object_of_the_light_gets_its_fan(ldrm, tmp_path):
     assert bpy.ops.ldrm.bake_flame() == {"FINISHED"}
     assert len(_planes(ldrm, obj)) == len(_planes(ldrm, twin)) == 2
     assert {p.data for p in _planes(ldrm, obj) + _planes(ldrm, twin)} == {obj.data.ldrm_flame.mesh}
-    assert _counts() == {"objects": 6, "meshes": 1, "materials": 1, "images": 1, "collections": 1}
+    assert _counts() == {"objects": 6, "meshes": 1, "materials": 1, "images": 1, "collections": 2}
 
 
 def test_bake_flame_errors(ldrm, tmp_path):
