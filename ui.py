@@ -70,7 +70,7 @@ class DATA_PT_ldrm(_LightPanel, bpy.types.Panel):
 
 
 class DATA_PT_ldrm_eevee(_LightPanel, bpy.types.Panel):
-    """EEVEE shows the LDRM as a spot cluster fitted to the map (operators/eevee.py); paper quality levels."""
+    """EEVEE shows the LDRM through a shadow shell or a spot cluster (operators/eevee.py); paper quality levels."""
 
     bl_label = "EEVEE and Paper Settings"
     bl_parent_id = "DATA_PT_ldrm"
@@ -78,13 +78,16 @@ class DATA_PT_ldrm_eevee(_LightPanel, bpy.types.Panel):
 
     def draw(self, context):
         from .operators.eevee import cluster_spots, is_stale
+        from .operators.eevee_shell import managed
 
         layout = self.layout
         layout.use_property_split = True
         light = context.light
         s = light.ldrm
         layout.active = s.enabled
-        layout.prop(s, "eevee_spots")
+        layout.prop(s, "eevee_method")
+        if s.eevee_method == "SPOTS":
+            layout.prop(s, "eevee_spots")
         row = layout.row(align=True)
         row.operator("ldrm.eevee_enable", icon="LIGHT_SPOT",
                      text="Update EEVEE Cluster" if s.eevee_active else "Set Up EEVEE Cluster")
@@ -92,7 +95,10 @@ class DATA_PT_ldrm_eevee(_LightPanel, bpy.types.Panel):
         sub.enabled = s.eevee_active
         sub.operator("ldrm.eevee_disable", icon="X", text="Remove")
         if s.eevee_active:
-            layout.label(text=f"{len(cluster_spots(light))} spots in EEVEE; the point light renders in Cycles")
+            spots = len(cluster_spots(light))
+            layout.label(text=(f"{spots} spots in EEVEE" if spots else "Shadow shell in EEVEE") +
+                         "; the point light renders in Cycles" if spots or managed(s.eevee_collection) else
+                         "EEVEE shows nothing yet: update")
             if is_stale(light):
                 layout.label(text="Energy, colour or strength changed: update the cluster", icon="ERROR")
         layout.operator_menu_enum("ldrm.paper_settings", "quality", icon="PRESET")

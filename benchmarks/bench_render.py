@@ -132,9 +132,10 @@ def noise_light_tree(light):
     compat.set_light_tree_enabled(light, True, emit.outputs["Emission"])
 
 
-def add_variant(scene, name, n, radius=0.0, map_file=None, spots=0, bake_dir=None, noise=False):
+def add_variant(scene, name, n, radius=0.0, map_file=None, spots=0, bake_dir=None, noise=False, shell=False):
     """A collection of ``n`` lights: plain, projecting ``map_file`` (baked into ``bake_dir`` if not given), and
-    with an EEVEE cluster of ``spots`` fitted to it; or (``noise``) with the procedural Noise-4D light tree."""
+    with an EEVEE cluster of ``spots`` fitted to it or (``shell``) an EEVEE shadow shell; or (``noise``) with
+    the procedural Noise-4D light tree."""
     coll = bpy.data.collections.new(name)
     scene.collection.children.link(coll)
     objs = []
@@ -150,16 +151,18 @@ def add_variant(scene, name, n, radius=0.0, map_file=None, spots=0, bake_dir=Non
         if map_file:
             bpy.context.view_layer.objects.active = ob
             assert bpy.ops.ldrm.attach(filepath=map_file, mode="SINGLE") == {"FINISHED"}
-        if spots:
+        if spots or shell:
             if not map_file:
                 la.ldrm.seed = k
                 la.ldrm.directory = os.path.join(bake_dir, f"{name}_{k}")
                 bpy.context.view_layer.objects.active = ob
                 assert bpy.ops.ldrm.bake() == {"FINISHED"}
-            la.ldrm.eevee_spots = spots
+            la.ldrm.eevee_method = "SHELL" if shell else "SPOTS"
+            la.ldrm.eevee_spots = max(spots, 8)
             bpy.context.view_layer.objects.active = ob
             assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
-    return {"name": name, "collections": [coll] + ([o.data.ldrm.eevee_collection for o in objs] if spots else [])}
+    return {"name": name, "collections": [coll] + ([o.data.ldrm.eevee_collection for o in objs]
+                                                   if spots or shell else [])}
 
 
 def show_only(scene, variants, name):
@@ -204,35 +207,43 @@ def bake_map(size, folder):
 
 def section_cost(args, tmp):
     maps = {s: bake_map(s, tmp) for s in (64, 256, 1024)}
-    counts = (1, 2, 4, 8) if not args.quick else (1, 4)
+    counts = tuple(int(c) for c in args.counts.split(",")) if args.counts else (1, 2, 4, 8) if not args.quick \
+        else (1, 4)
     cyc, eev = {}, {}
     for n in counts:
         scene = base_scene("CYCLES", 32)
         # 8 lights x 256 spots overflow the default 512 MB shadow pool (2236 / 2048 pages): give every variant room
         scene.eevee.shadow_pool_size = "1024"
-        vs = [add_variant(scene, "plain", n)]
-        vs += [add_variant(scene, f"map {s}", n, map_file=maps[s]) for s in maps]
-        vs.append(add_variant(scene, "noise 4D", n, noise=True))
-        spot_counts = (64, 128, 256) if not args.quick else (128,)
-        vs += [add_variant(scene, f"spots {c}", n, spots=c, map_file=maps[64]) for c in spot_counts]
-        # Cycles ignores the spots: one cluster variant shows it (the others are the same LDRM lights)
-        names = ["plain", "noise 4D"] + [f"map {s}" for s in maps] + ["spots 128" if 128 in spot_counts else
-                                                          f"spots {spot_counts[0]}"]
-        t = timed_rounds(scene, vs, names, args.rounds)
-        cyc[n] = {k: t[k] / t["plain"] for k in names} | {"plain_s": t["plain"]}
-        scene.render.engine = EEVEE[0]
-        scene.eevee.taa_render_samples = 16
-        enames = ["plain"] + [f"spots {c}" for c in spot_counts]
-        t = timed_rounds(scene, vs, enames, max(2, args.rounds - 1))
-        eev[n] = {k: t[k] / t["plain"] for k in enames} | {"plain_s": t["plain"]}
-        print(f"  {n} light(s): Cycles plain {cyc[n]['plain_s']:.2f} s, EEVEE plain {eev[n]['plain_s']:.2f} s CPU",
-              flush=True)
-    print("\nCycles render CPU time / plain point lights (160 x 120, 32 samples, 4 bounces); 'spots N' = LDRM "
-          "light with a map of 64 and an EEVEE cluster of N spots")
-    _table(cyc, counts)
-    print("\nEEVEE render CPU time / plain point lights (160 x 120, 16 samples)")
-    _table(eev, counts)
-    return cyc, eev
+        r = args.radius
+        vs = [add_variant(scene, "plain", n, radius=r)]
+        vs += [add_variant(scene, f"map {s}", n, radius=r, map_file=maps[s]) for s in maps]
+        vs.append(add_variant(scene, "noise 4D", n, radius=r, noise=True))
+        spot_counts = tuple(int(c) for c in args.spots.split(",") if int(c)) if args.spots else (64, 128, 256) \
+            if not args.quick else (128,)
+        vs += [add_variant(scene, f"spots {c}", n, radius=r, spots=c, map_file=maps[64]) for c in spot_counts]
+        vs.append(add_variant(scene, "shell", n, radius=r, shell=True, map_file=maps[64]))
+        if "cycles" in args.engines:
+            # Cycles ignores the EEVEE helpers: one cluster variant and the shell show it (the same LDRM lights)
+            names = ["plain", "noise 4D"] + [f"map {s}" for s in maps] + [f"spots {c}" for c in spot_counts[:1]]
+            t = timed_rounds(scene, vs, names + ["shell"], args.rounds)
+            cyc[n] = {k: t[k] / t["plain"] for k in t} | {"plain_s": t["plain"]}
+            print(f"  {n} light(s): Cycles plain {cyc[n]['plain_s']:.2f} s CPU", flush=True)
+        if "eevee" in args.engines:
+            scene.render.engine = EEVEE[0]
+            scene.eevee.taa_render_samples = args.eevee_samples
+            enames = ["plain", "shell"] + [f"spots {c}" for c in spot_counts]
+            t = timed_rounds(scene, vs, enames, max(2, args.rounds - 1))
+            eev[n] = {k: t[k] / t["plain"] for k in enames} | {"plain_s": t["plain"]}
+            print(f"  {n} light(s): EEVEE plain {eev[n]['plain_s']:.2f} s CPU", flush=True)
+    if cyc:
+        print(f"\nCycles render CPU time / plain point lights (160 x 120, 32 samples, 4 bounces, light radius "
+              f"{r} m); 'spots N' = LDRM light with a map of 64 and an EEVEE cluster of N spots")
+        _table(cyc, counts)
+    if eev:
+        print(f"\nEEVEE render CPU time / plain point lights (160 x 120, {args.eevee_samples} samples, light radius "
+              f"{r} m); 'shell' = the default shadow shell, 'spots N' = a cluster of N spots")
+        _table(eev, counts)
+    return cyc or None, eev or None
 
 
 def _table(d, counts):
@@ -434,8 +445,9 @@ def write_plot(path, cost, samples):
     panels = []
     if cost:
         cyc, eev = cost
-        panels += [("Cycles: LDRM / plain point light (Fig. 12)", cyc, 1.10, "goal 1.10x (procedural noise light)"),
-                   ("EEVEE: LDRM / plain point light", eev, 1.5, "goal 1.5x")]
+        panels += [p for p in (("Cycles: LDRM / plain point light (Fig. 12)", cyc, 1.10,
+                                "goal 1.10x (procedural noise light)"),
+                               ("EEVEE: LDRM / plain point light", eev, 1.5, "goal 1.5x")) if p[1]]
     fig, axes = plt.subplots(1, len(panels) + bool(samples), figsize=(5.2 * (len(panels) + bool(samples)), 4.2),
                              dpi=110, squeeze=False)
     axes = axes[0]
@@ -477,6 +489,12 @@ def main(argv=None):
     ap.add_argument("--only", default="cost,samples,aa,shadowmap,fidelity")
     ap.add_argument("--plot", default=os.path.join(ROOT, "out", "bench_render.png"))
     ap.add_argument("--quick", action="store_true", help="fewer light counts, sample counts and frequencies")
+    ap.add_argument("--radius", type=float, default=0.0, help="light radius (m) of the cost section")
+    ap.add_argument("--engines", default="cycles,eevee", help="engines of the cost section")
+    ap.add_argument("--counts", default="", help="light counts of the cost section, e.g. 1,8")
+    ap.add_argument("--eevee-samples", type=int, default=16, help="EEVEE render samples of the cost section")
+    ap.add_argument("--spots", default="", help="spot-cluster sizes of the cost section, e.g. 128 (default "
+                                                  "64,128,256; 128 with --quick)")
     args = ap.parse_args(argv)
     install_extension()
     EEVEE[0] = importlib.import_module(MODULE + ".compat").EEVEE  # BLENDER_EEVEE_NEXT on 4.5

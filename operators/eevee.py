@@ -1,22 +1,28 @@
-"""The EEVEE path: an LDRM light shown in EEVEE as a cluster of spot lights fitted to its cube map, frame by frame.
+"""The EEVEE path: an LDRM light shown in EEVEE, which ignores light node trees (docs/paper_parameters.md).
 
-EEVEE ignores light node trees (docs/paper_parameters.md; tests/blender/test_eevee.py), so the point light's projected map is invisible there. This module
-builds, per LDRM light, spots at the light's centre (parented to each object that uses the light, so they follow
-its rotation and its dancing-shadow motion) whose energies and colours are keyframed per frame from
-:class:`ldrm_addon.cluster.ClusterFit` fits of the very map files the Cycles light tree plays. Spots cast real
-EEVEE shadows and touch no material and no other light.
+Two methods, chosen per light (``ldrm.eevee_method``):
 
-Both engines stay right at once, without a switch and without drivers or handlers (measured, see
-``docs/paper_parameters.md``):
+* **Shadow Shell** (default, operators/eevee_shell.py): one EEVEE-only twin point light inside a cube whose
+  transparent shadow is the map's brightness, playing the very image sequence the Cycles light tree plays. Two
+  helper objects a light; about 3x a plain light's EEVEE time (the transparent shadow is re-rendered every
+  sample); the pattern is exact, its colour the map's mean, and it is grainy below about 32-64 samples.
+* **Spot Cluster**: spots at the light's centre whose energies and colours are keyframed per frame from
+  :class:`ldrm_addon.cluster.ClusterFit` fits of the map files. Smooth at one sample and coloured per direction,
+  but 5-8x a plain light and about 130 objects a light.
+
+Helpers are parented to each object that uses the light (they follow its rotation and dancing-shadow motion),
+cast real EEVEE shadows and touch no material and no other light. Both engines stay right at once, without a
+switch and without drivers or handlers (measured, see ``docs/paper_parameters.md``):
 
 * the point light's EEVEE-only *Influence* factors (diffuse, specular, transmission, volume) are set to 0: EEVEE
   then adds nothing for it, while Cycles ignores those factors and still renders the projected map exactly
   (pixel-identical render);
-* each spot has a light node tree whose Emission strength is 0: Cycles honours light node trees, so the spots add
-  nothing there (and cost 1.03x, within noise); EEVEE ignores node trees and renders the spots.
+* each helper light has a light node tree whose Emission strength is 0: Cycles honours light node trees, so it
+  adds nothing there; EEVEE ignores node trees and renders it. The shell's material is a Transparent BSDF for
+  Cycles (pixel-identical render).
 
-Removing the cluster deletes every spot, its data, its action and the collection, and puts the four factors back
-to the values saved when the cluster was made: the light's RNA properties are then exactly what they were.
+Removing the helpers deletes every object, its data, its action and the collection, and puts the four factors
+back to the values saved when they were made: the light's RNA properties are then exactly what they were.
 """
 
 from __future__ import annotations
@@ -34,6 +40,7 @@ from ..ldrm_addon.cubemap import CubeLayout
 from ..ldrm_addon.errors import BakeIOError, LdrmError, ParameterError
 from ..ldrm_addon.imageio import read_image
 from ..node_groups import projection
+from . import eevee_shell
 from .common import (LdrmLightsPoll, PointLightPoll, active_point_light, drop_empty_helpers_collection,
                      ldrm_light_objects, link_helper_collection)
 
@@ -128,13 +135,17 @@ def cluster_spots(light) -> list:
 def sync_spot_settings(light, datas=None) -> int:
     """Copy the point light's shadow and colour-handling settings to its spots (no re-fit needed); a spot that
     :func:`shadowed_directions` found nothing to shadow for stays shadowless."""
-    datas = {o.data for o in cluster_spots(light)} if datas is None else datas
+    if datas is None:
+        datas = {o.data for o in cluster_spots(light)} | {o.data for o in eevee_shell.managed(
+            light.ldrm.eevee_collection) if o.type == "LIGHT"}
     for d in datas:
         for name in COPIED:
             setattr(d, name, getattr(light, name))
         d.use_shadow = light.use_shadow and bool(d.get(NEEDS_SHADOW, True))
         for name, v in zip(FACTORS, light.ldrm.eevee_saved_factors):
             setattr(d, name, v)
+        if d.get(eevee_shell.SHELL_TAG) == "twin":
+            eevee_shell.sync_twin(d, light)
     return len(datas)
 
 
@@ -149,7 +160,7 @@ SOLID_DEPTH = 0.5  # m: the far side of a solid the ray entered less than this b
 
 
 def _casts_shadow(obj, skip) -> bool:
-    return obj not in skip and obj.visible_shadow and not obj.hide_render
+    return obj not in skip and obj.visible_shadow and not obj.hide_render and eevee_shell.SHELL_TAG not in obj
 
 
 def _shadowed_along(scene, depsgraph, origin, direction, skip, max_hits=8) -> bool:
@@ -215,9 +226,13 @@ def shadowed_directions(light, scene, spacing_deg: float = SURVEY_SPACING_DEG,
 
 
 def _remove_spots(light) -> None:
+    """Delete every managed EEVEE helper of ``light``: spots, or the twin light and shell."""
     coll = light.ldrm.eevee_collection
     if coll is None:
         return
+    if eevee_shell.managed(coll):
+        eevee_shell.remove(coll)
+        eevee_shell.relink_shadows()
     datas, actions = set(), set()
     for o in list(coll.objects):
         if SPOT_TAG in o:
@@ -233,16 +248,31 @@ def _remove_spots(light) -> None:
             bpy.data.actions.remove(a)
 
 
-def enable(obj, scene, count: int | None = None, progress=None) -> dict:
-    """Make (or re-make) the EEVEE cluster of ``obj``'s LDRM light; returns a summary for the report.
+def method_of(light) -> str:
+    """The EEVEE method that ``light`` gets: its choice, except that a shadow shell needs the light's shadow
+    (without one, nothing would print the map), so a shadowless light gets spots."""
+    m = light.ldrm.eevee_method
+    return "SPOTS" if m == "SHELL" and not light.use_shadow else m
 
-    Every object using the same light gets its own spots (sharing the keyed spot data). Call again after a
-    re-bake, or after changing the light's energy, colour or strength.
+
+def enable(obj, scene, count: int | None = None, progress=None) -> dict:
+    """Make (or re-make) the EEVEE version of ``obj``'s LDRM light; returns a summary for the report.
+
+    Every object using the same light gets its own helpers (sharing their data). operators/finish.py calls this
+    again after every new map; call it after changing the light's energy, colour or strength.
     """
     light = obj.data
     s = light.ldrm
+    method = method_of(light)
     count = int(count if count is not None else s.eevee_spots)
-    frames, cluster, weights = solve_frames(light, scene, count, progress)  # raises before anything changes
+    if method == "SHELL":  # both read every file first: a missing or bad map raises before anything changes
+        layout, plan = frame_files(light, scene)
+        levels = eevee_shell.levels(plan, layout)
+        frames = [f for f, _ in plan]
+        if progress is not None:
+            progress(1, 1)
+    else:
+        frames, cluster, weights = solve_frames(light, scene, count, progress)
 
     if not s.eevee_active:
         s.eevee_saved_factors = [getattr(light, f) for f in FACTORS]
@@ -256,11 +286,22 @@ def enable(obj, scene, count: int | None = None, progress=None) -> dict:
         s.eevee_collection = coll
     link_helper_collection(scene, coll)
 
-    # Spot k's power at frame f: point energy(f) x strength x fitted RGB; stored as energy x colour (<= 1).
+    # The light's power at frame f: point energy(f) x strength x colour(f), whatever the method.
     fr = np.asarray(frames, dtype=np.float64)
     energy = np.array([_animated(light, "energy", 0, f, light.energy) for f in frames])
     colour = np.array([[_animated(light, "color", c, f, light.color[c]) for c in range(3)] for f in frames])
-    rgb = weights * colour[:, None, :] * (energy * s.strength)[:, None, None]
+    power = colour * (energy * s.strength)[:, None]
+    if method == "SHELL":
+        eevee_shell.build(light, scene, coll, _users(light), frames, power * levels.colour * levels.peak, layout,
+                          levels, lambda d: sync_spot_settings(light, [d]))
+        eevee_shell.relink_shadows()
+        s.eevee_solved = (light.energy, *light.color, s.strength)
+        on_ldrm_toggled(light)
+        return {"method": "shell", "spots": 0, "objects": len(_users(light)), "frames": len(frames),
+                "shadowed": 1}
+
+    # Spot k's power at frame f: the light's power x fitted RGB; stored as energy x colour (<= 1).
+    rgb = weights * power[:, None, :]
     action = bpy.data.actions.new(f"{ACTION_PREFIX} {light.name}")
     cutoff = _influence_radius(light, scene)
 
@@ -297,7 +338,7 @@ def enable(obj, scene, count: int | None = None, progress=None) -> dict:
         bpy.data.actions.remove(action)
     s.eevee_solved = (light.energy, *light.color, s.strength)
     on_ldrm_toggled(light)  # an unticked LDRM light keeps its cluster hidden
-    return {"spots": count, "objects": len(_users(light)), "frames": len(frames),
+    return {"method": "spots", "spots": count, "objects": len(_users(light)), "frames": len(frames),
             "shadowed": int(needs_shadow.sum())}
 
 
@@ -408,8 +449,10 @@ class LDRM_OT_eevee_enable(LdrmLightsPoll, bpy.types.Operator):
             return {"CANCELLED"}
         finally:
             wm.progress_end()
-        self.report({"INFO"}, "; ".join(f"{n}: {i['spots']} spots ({i['shadowed']} with a shadow map) x "
-                                        f"{i['objects']} object(s), {i['frames']} frame(s)" for n, i in infos))
+        self.report({"INFO"}, "; ".join(
+            (f"{n}: shadow shell" if i["method"] == "shell" else
+             f"{n}: {i['spots']} spots ({i['shadowed']} with a shadow map)") +
+            f" x {i['objects']} object(s), {i['frames']} frame(s)" for n, i in infos))
         warning = shadow_pool_warning(scene)
         if warning:
             self.report({"WARNING"}, warning)

@@ -575,7 +575,7 @@ def _refresh_eevee(light, scene) -> None:
 
     users = _users(light)
     if scene is not None and users and getattr(light.ldrm, "eevee_active", False):
-        eevee.refresh_after_bake(users[0], scene)
+        eevee.refresh(light, scene)
 
 
 def sync_coupling(light, manifest: dict | None = None) -> None:

@@ -8,7 +8,7 @@ declared here. Data flows one way: these properties -> :func:`ldrm_params` -> en
 from __future__ import annotations
 
 import bpy
-from bpy.props import (BoolProperty, FloatProperty, FloatVectorProperty, IntProperty, PointerProperty,
+from bpy.props import (BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, IntProperty, PointerProperty,
                        StringProperty)
 
 from ..ldrm_addon.cluster import DEFAULT_COUNT, MAX_COUNT
@@ -80,11 +80,21 @@ class LdrmLightSettings(bpy.types.PropertyGroup):
         "baked_last": IntProperty(name="Last Baked Frame", default=-1, options={"HIDDEN"},
                                   description="Last frame of the last successful bake; below the first when "
                                               "nothing is baked (set by LDRM)"),
-        # EEVEE path (operators/eevee.py): a spot cluster fitted to the map.
+        # EEVEE path (operators/eevee.py): a shadow shell (operators/eevee_shell.py) or a spot cluster.
+        "eevee_method": EnumProperty(
+            name="EEVEE Method", default="SHELL",
+            items=(("SHELL", "Shadow Shell",
+                    "One EEVEE point light inside a cube whose transparent shadow is the map: the map's exact "
+                    "brightness pattern in its mean colour, about 3x a plain light's render time; grainy below "
+                    "about 64 render samples (needs the light's shadow)"),
+                   ("SPOTS", "Spot Cluster",
+                    "Spot lights fitted to the map: smooth at few samples and colour per direction, but 5-8x a "
+                    "plain light's render time and about 130 objects a light")),
+            description="How EEVEE, which ignores light node trees, shows this light's map"),
         "eevee_spots": IntProperty(
             name="EEVEE Spots", default=DEFAULT_COUNT, min=8, max=MAX_COUNT, soft_min=32, soft_max=256,
-            description="Spot lights that show this light's map in EEVEE. More spots keep finer flicker detail "
-                        "and cost more EEVEE render time"),
+            description="Spot lights that show this light's map in EEVEE (Spot Cluster method). More spots keep "
+                        "finer flicker detail and cost more EEVEE render time"),
         "eevee_active": BoolProperty(name="EEVEE Cluster", default=False, options={"HIDDEN"},
                                      description="This light has an EEVEE spot cluster (set by LDRM)"),
         "eevee_saved_factors": FloatVectorProperty(

@@ -1,4 +1,5 @@
-"""The EEVEE path: an LDRM light shown in EEVEE as a spot cluster fitted to its map (operators/eevee.py).
+"""The EEVEE spot-cluster method: an LDRM light shown in EEVEE as spots fitted to its map (operators/eevee.py).
+The default shadow-shell method has its own tests (test_eevee_shell.py).
 
 Render tests are few and tiny (EEVEE costs seconds a render here, plus a one-off shader compile): one room for
 the fidelity against Cycles, one split room for shadows and an untouched second light. Everything else is
@@ -91,6 +92,7 @@ def test_cluster_is_made_and_removed_exactly(ldrm, tmp_path):
     other = bh.add_point_light(name="White", energy=50.0, location=(1.0, 0.0, 1.0))
     obj.data.diffuse_factor = 0.7  # a user's own EEVEE influence must come back, and carry over to the spots
     obj.data.ldrm.eevee_spots = 24
+    obj.data.ldrm.eevee_method = "SPOTS"
     before = {"light": rna_state(obj.data), "object": rna_state(obj), "other": rna_state(other.data),
               "counts": _counts(), "children": len(scene.collection.children)}
     bh.select_only(obj)
@@ -128,6 +130,7 @@ def test_spot_keys_follow_the_baked_frames_and_the_lamp(ldrm, tmp_path):
     light.color = (1.0, 0.8, 0.6)
     light.ldrm.strength = 2.0
     light.ldrm.eevee_spots = 16
+    light.ldrm.eevee_method = "SPOTS"
     ldrm.operators.eevee.enable(obj, scene)
     spots = sorted((o for o in obj.children), key=lambda o: o["ldrm_eevee_spot"])
     fit = ClusterFit(SpotCluster(16), CubeLayout(16, 1))
@@ -153,6 +156,7 @@ def test_spots_turn_and_dance_with_the_light(ldrm, tmp_path):
 
     scene, obj = _baked_light(tmp_path, frames=(1, 2), jitter_amplitude=0.1)
     obj.data.ldrm.eevee_spots = 8
+    obj.data.ldrm.eevee_method = "SPOTS"
     obj.rotation_euler = (0.3, -0.5, 1.1)
     ldrm.operators.eevee.enable(obj, scene)
     from ldrm_addon.cluster import SpotCluster
@@ -175,6 +179,7 @@ def test_every_user_of_the_light_gets_spots_and_toggling_ldrm_hides_them(ldrm, t
     twin = obj.copy()
     scene.collection.objects.link(twin)
     obj.data.ldrm.eevee_spots = 8
+    obj.data.ldrm.eevee_method = "SPOTS"
     assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
     assert len(obj.children) == 8 and len(twin.children) == 8
     coll = obj.data.ldrm.eevee_collection
@@ -211,6 +216,7 @@ def test_cycles_renders_the_same_with_the_cluster(ldrm, tmp_path):
     assert bpy.ops.ldrm.bake() == {"FINISHED"}
     without = bh.render(tmp_path / "without.exr")
     obj.data.ldrm.eevee_spots = 32
+    obj.data.ldrm.eevee_method = "SPOTS"
     assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
     with_ = bh.render(tmp_path / "with.exr")
     np.testing.assert_array_equal(with_, without)
@@ -221,6 +227,7 @@ def test_eevee_wall_pattern_matches_cycles(ldrm, tmp_path):
     assert bpy.ops.ldrm.bake() == {"FINISHED"}  # default parameters: frequency 1.5, 64-texel map
     cyc_ldrm = bh.render(tmp_path / "c_ldrm.exr")
     cyc_plain = bh.render_plain(tmp_path / "c_plain.exr", obj)
+    obj.data.ldrm.eevee_method = "SPOTS"
     assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}  # the default 128 spots
     eevee_settings(scene, res=(48, 48), samples=1)
     eev_ldrm = bh.render(tmp_path / "e_ldrm.exr")
@@ -261,6 +268,7 @@ def test_real_shadows_and_a_second_white_light_stays_white(ldrm, tmp_path):
     bh.select_only(obj)
     assert bpy.ops.ldrm.bake() == {"FINISHED"}
     obj.data.ldrm.eevee_spots = 64
+    obj.data.ldrm.eevee_method = "SPOTS"
     assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
     before_white = rna_state(white.data)
     eevee_settings(scene, res=(48, 24), samples=1)
@@ -291,6 +299,7 @@ def test_a_cluster_too_big_for_the_shadow_pool_is_flagged(ldrm, tmp_path):
     lantern.name = "Lantern"
     bh.select_only(obj)
     obj.data.ldrm.eevee_spots = 64
+    obj.data.ldrm.eevee_method = "SPOTS"
     info = ldrm.operators.eevee.enable(obj, scene)
     assert info["shadowed"] == 64
     assert ldrm.operators.eevee.shadow_pool_warning(scene) is None
@@ -322,6 +331,7 @@ def test_only_spots_with_something_to_shadow_get_a_shadow_map(ldrm, tmp_path):
     bh.select_only(obj)
     assert bpy.ops.ldrm.bake() == {"FINISHED"}
     obj.data.ldrm.eevee_spots = 64
+    obj.data.ldrm.eevee_method = "SPOTS"
     info = ldrm.operators.eevee.enable(obj, scene)
     spots = ldrm.operators.eevee.cluster_spots(obj.data)
     shadowed = [o for o in spots if o.data.use_shadow]

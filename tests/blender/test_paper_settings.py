@@ -27,6 +27,7 @@ def _ldrm_light(tmp_path, spots=8):
     obj.data.ldrm.size = 8
     obj.data.ldrm.directory = str(tmp_path / "bake")
     obj.data.ldrm.eevee_spots = spots
+    obj.data.ldrm.eevee_method = "SPOTS"
     bh.select_only(obj)
     assert bpy.ops.ldrm.bake() == {"FINISHED"}
     assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}

@@ -21,7 +21,7 @@ BACK_TOL = 1e-6
 KEY_TOL = 1e-5
 
 
-def _room(tmp_path, jitter=0.05):
+def _room(tmp_path, jitter=0.05, method="SPOTS"):
     scene = bpy.context.scene
     bh.cycles(scene, res=(32, 32), samples=2, bounces=0)
     bh.add_box_room()
@@ -30,6 +30,7 @@ def _room(tmp_path, jitter=0.05):
     obj.data.ldrm.size = 16
     obj.data.ldrm.jitter_amplitude = jitter
     obj.data.ldrm.eevee_spots = 16
+    obj.data.ldrm.eevee_method = method
     bh.add_camera((2.5, -2.5, 1.2), (np.radians(88), 0.0, np.radians(45)), lens=12.0)
     bh.save_blend(tmp_path / "room.blend")
     bh.select_only(obj)
@@ -53,8 +54,9 @@ def _spot_keys(obj):
     return np.array(out)
 
 
-def test_untick_renders_a_plain_light_in_both_engines_and_tick_brings_the_ldrm_back(ldrm, tmp_path):
-    scene, obj = _room(tmp_path)
+@pytest.mark.parametrize("method", ["SHELL", "SPOTS"])
+def test_untick_renders_a_plain_light_in_both_engines_and_tick_brings_the_ldrm_back(ldrm, tmp_path, method):
+    scene, obj = _room(tmp_path, method=method)
     renders = {}
     for engine in ("cycles", "eevee"):
         bh.cycles(scene, res=(32, 32), samples=2) if engine == "cycles" else _eevee(scene)

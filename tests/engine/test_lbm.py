@@ -28,10 +28,12 @@ T_BAND = 0.5
 # relative L2 of the velocity: Taylor-Green 2.1e-2, 5.2e-3, 1.3e-3 at N = 16, 32, 64; Poiseuille 1.9e-2, 4.8e-3,
 # 1.2e-3 at W = 8, 16, 32, the halfway bounce-back wall's O(dx^2) slip).
 ORDER_MIN, ORDER_MAX = 1.9, 2.1
-# Heat in a closed box without sources or cooling: conserved but for float32 round-off. Measured |change| 3.5e-7 of
-# the heat after 4,000 steps; before the D2Q5 weights summed to 1 exactly in float32 it grew by 3e-8 of the heat
-# per step (1.2e-4 after 4,000 steps, +5.9e-4 after 20,000).
-TOL_HEAT = 2e-6
+# Heat in a closed box without sources or cooling: conserved but for float32 round-off, a random walk of about
+# eps32 * sqrt(steps) = 6e-8 * 63 = 3.8e-6 of the heat after 4,000 steps. Measured |change| 3.5e-7 on one machine
+# and 4.1e-6 on another (numpy's SIMD summation order differs between CPUs). Before the D2Q5 weights summed to 1
+# exactly in float32 it grew by 3e-8 of the heat per step (1.2e-4 after 4,000 steps, +5.9e-4 after 20,000): 6x
+# this bound.
+TOL_HEAT = 2e-5
 
 
 def heat_box(s: LbmSolver, rate=1.0, cx=None, w=8, h=5):

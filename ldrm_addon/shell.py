@@ -1,0 +1,108 @@
+"""The shadow shell: an LDRM cube map turned into a see-through cube around a point light, for EEVEE.
+
+EEVEE ignores light node trees, so it cannot project the map from the light the way Cycles does (paper section
+4: "the arrows emitted from the centre of the light through the box look up the radiance"). It can, however,
+cast a *transparent shadow*. This module builds the paper's box literally: a cube centred on the light whose
+faces carry the atlas as UV-mapped texture, seen only by shadows, with transmission
+
+    tau(d) = Y(L(d)) / Y_peak,          Y = Rec.709 luminance, Y_peak = max over the atlas and all frames,
+
+so a point light of power ``P * Y_peak`` behind it sends ``P * Y(L(d))`` in direction ``d``: the map's luminance
+pattern, exactly, per direction and per frame. The light's colour is the map's mean chromaticity of the frame
+(``mean_rgb / Y(mean_rgb)``, solid-angle weighted); the per-direction colour variation is what is lost.
+
+The lookup is exact without any math nodes: on a plane face of the cube, the face coordinates
+``s = dot(d, right) / |major|`` and ``t = dot(d, down) / |major|`` are *linear* in the point's position, so the
+atlas UV of ``cubemap.CubeLayout.direction_to_pixel`` is linear across each face and the rasteriser's
+perspective-correct interpolation of the corner UVs reproduces it at every point (``shell_mesh``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .cubemap import FACE_BASIS, FACE_NAMES, CubeLayout
+from .errors import ParameterError
+
+__all__ = ["LUMA", "ShellLevels", "shell_levels", "shell_mesh", "transmission"]
+
+# Rec.709 / sRGB luminance weights (the maps are linear Rec.709, manifest "colorspace"): the same weights as the
+# shell material's dot product (operators/eevee_shell.py), so the engine and the shader agree on Y.
+LUMA = np.array([0.2126, 0.7152, 0.0722])
+# Below this peak luminance a map is black: the shell is then opaque and the light's power 0, never a 0 / 0.
+BLACK = 1e-12
+
+
+def shell_mesh(layout: CubeLayout) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.float64]]:
+    """The shell cube of half-size 1: 24 vertices (4 per face, faces do not share corners because their UVs
+    differ), 6 outward-facing quads and each vertex's atlas UV (Blender's convention: V runs bottom-up).
+
+    >>> v, f, uv = shell_mesh(CubeLayout(16, 1))
+    >>> v.shape, f.shape, uv.shape
+    ((24, 3), (6, 4), (24, 2))
+    >>> bool(np.all(np.abs(v).max(axis=1) == 1.0))
+    True
+    """
+    verts, faces, uvs = [], [], []
+    for f, name in enumerate(FACE_NAMES):
+        c, r, d = (np.array(v, dtype=np.float64) for v in FACE_BASIS[name])
+        col, row = f % 3, f // 3
+        quad = []
+        for s, t in ((-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)):
+            quad.append(len(verts))
+            verts.append(c + s * r + t * d)
+            # cubemap.CubeLayout.direction_to_pixel at the corner; the face interior interpolates linearly
+            px = col * layout.tile + layout.border + (s + 1.0) * 0.5 * layout.size
+            py = row * layout.tile + layout.border + (t + 1.0) * 0.5 * layout.size
+            uvs.append((px / layout.width, 1.0 - py / layout.height))
+        v0, v1, v2 = (verts[i] for i in quad[:3])
+        if np.dot(np.cross(v1 - v0, v2 - v0), c) < 0.0:  # wind the quad so its normal points outward
+            quad.reverse()
+        faces.append(quad)
+    return np.array(verts), np.array(faces, dtype=np.int64), np.array(uvs)
+
+
+@dataclass(frozen=True)
+class ShellLevels:
+    """What the shell and its light need from a run of atlases: ``peak`` (the luminance that the shell passes
+    fully; the light's power factor) and ``colour`` (frames, 3), each frame's mean chromaticity (luminance 1)."""
+
+    peak: float
+    colour: NDArray[np.float64]
+
+
+def shell_levels(atlases: ArrayLike, layout: CubeLayout) -> ShellLevels:
+    """Peak luminance over all ``atlases`` (frames, height, width, >= 3 channels; border texels included, as the
+    bilinear lookup reads them) and each frame's solid-angle weighted mean chromaticity.
+
+    >>> lay = CubeLayout(4, 1)
+    >>> a = np.ones((2, lay.height, lay.width, 3)); a[1] *= (2.0, 1.0, 0.5)
+    >>> lv = shell_levels(a, lay)
+    >>> round(lv.peak, 4), np.round(lv.colour @ LUMA, 6).tolist()
+    (1.1765, [1.0, 1.0])
+    """
+    a = np.asarray(atlases, dtype=np.float64)
+    if a.ndim != 4 or a.shape[1:3] != (layout.height, layout.width) or a.shape[3] < 3:
+        raise ParameterError(f"atlases must have shape (frames, {layout.height}, {layout.width}, 3+), got "
+                             f"{a.shape}; bake the map again")
+    rgb = a[..., :3]
+    if not np.all(np.isfinite(rgb)):
+        raise ParameterError("the map holds NaN or infinite texels; re-bake it")
+    if np.any(rgb < 0.0):
+        raise ParameterError("the map holds negative radiance; re-bake it (a light cannot emit less than nothing)")
+    y = rgb @ LUMA
+    peak = float(y.max()) if y.size else 0.0
+    w = layout.solid_angle_weights()
+    mean = np.einsum("fhwc,hw->fc", rgb, w) / w.sum()
+    my = mean @ LUMA
+    colour = np.where(my[:, None] > BLACK, mean / np.maximum(my, BLACK)[:, None], 1.0)
+    return ShellLevels(max(peak, BLACK), colour)
+
+
+def transmission(atlas: ArrayLike, peak: float) -> NDArray[np.float64]:
+    """The shell's transmission of every texel, ``Y / peak`` clipped to [0, 1] (what the material computes)."""
+    y = np.asarray(atlas, dtype=np.float64)[..., :3] @ LUMA
+    return np.clip(y / max(float(peak), BLACK), 0.0, 1.0)

@@ -1,0 +1,165 @@
+"""The default EEVEE method: a twin point light inside a shadow shell whose transparency is the map
+(operators/eevee_shell.py, ldrm_addon/shell.py).
+
+EEVEE renders are tiny (48 x 48); the fidelity test needs enough samples to average EEVEE's stochastic
+transparent shadows, the others use one sample (deterministic: the same scene renders the same pixels).
+"""
+
+import math
+
+import bpy
+import numpy as np
+import pytest
+
+import blender_helpers as bh
+from test_eevee import FACTORS, _baked_light, _counts, _room, eevee_settings, rna_state
+
+# Keyframes are float32: relative rounding 6e-8 of energies of order 1-100.
+KEY_TOL = 1e-5
+# Issue 13: the EEVEE wall pattern (each engine's render divided by its plain light's) correlates >= 0.85 with
+# the Cycles one at the default noise frequency. Measured on this room at 64 x 64: 0.83 / 0.90 / 0.95 at 16 / 32 /
+# 64 EEVEE samples (the grain of stochastic transparency falls like 1 / sqrt(samples)).
+MIN_WALL_CORRELATION = 0.85
+FIDELITY_SAMPLES = 32
+# The shell passes Y / peak exactly and the twin emits power x peak: the mean is the map's (measured 1.000-1.002;
+# EEVEE's and Cycles' plain lights agree to 0.2 % here).
+MEAN_RATIO_TOL = 0.03
+
+
+def _managed(obj):
+    return {o.get("ldrm_eevee_shell"): o for o in obj.children if "ldrm_eevee_shell" in o}
+
+
+def test_shell_is_the_default_and_is_made_and_removed_exactly(ldrm, tmp_path):
+    scene, obj = _baked_light(tmp_path, frames=(1, 3))
+    other = bh.add_point_light(name="White", energy=50.0, location=(1.0, 0.0, 1.0))
+    obj.data.diffuse_factor = 0.7
+    before = {"light": rna_state(obj.data), "object": rna_state(obj), "other": rna_state(other.data),
+              "counts": _counts() | {"meshes": len(bpy.data.meshes)}, "children": len(scene.collection.children)}
+    bh.select_only(obj)
+    assert obj.data.ldrm.eevee_method == "SHELL"
+    assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
+
+    parts = _managed(obj)
+    assert set(parts) == {"twin", "shell"} and len(obj.children) == 2  # two objects a torch, not 130
+    twin, shell = parts["twin"], parts["shell"]
+    assert twin.data.type == "POINT" and twin.data.diffuse_factor == pytest.approx(0.7)
+    assert all(getattr(obj.data, f) == 0.0 for f in FACTORS)
+    emit = ldrm.compat.light_tree_surface(twin.data)
+    assert emit.bl_idname == "ShaderNodeEmission" and emit.inputs["Strength"].default_value == 0.0
+    assert twin.data.use_shadow and twin.data.use_shadow_jitter and twin.data.shadow_jitter_overblur == 0.0
+    # seen by shadows only
+    assert shell.visible_shadow and not any((shell.visible_camera, shell.visible_diffuse, shell.visible_glossy,
+                                             shell.visible_transmission, shell.visible_volume_scatter))
+    mat = shell.data.materials[0]
+    outs = {n.target: n for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial"}
+    assert outs["CYCLES"].inputs["Surface"].links[0].from_node.bl_idname == "ShaderNodeBsdfTransparent"
+    tex = mat.node_tree.nodes["LDRM Map"]
+    assert tex.image == obj.data.ldrm.image  # the very image (and frames) the light tree plays
+    assert obj.data.ldrm.eevee_collection.name in ldrm.operators.common.helpers_collection(scene).children
+    assert rna_state(other.data) == before["other"]
+
+    assert bpy.ops.ldrm.eevee_disable() == {"FINISHED"}
+    assert rna_state(obj.data) == before["light"]
+    assert rna_state(obj) == before["object"]
+    assert _counts() | {"meshes": len(bpy.data.meshes)} == before["counts"]
+    assert len(scene.collection.children) == before["children"]
+
+
+def test_twin_keys_follow_the_baked_frames(ldrm, tmp_path):
+    from ldrm_addon.cubemap import CubeLayout
+    from ldrm_addon.imageio import read_image
+    from ldrm_addon.shell import shell_levels
+
+    scene, obj = _baked_light(tmp_path, frames=(1, 4), speed=6.0)
+    light = obj.data
+    light.color = (1.0, 0.8, 0.6)
+    light.ldrm.strength = 2.0
+    ldrm.operators.eevee.enable(obj, scene)
+    twin = _managed(obj)["twin"]
+    maps = np.stack([read_image(tmp_path / "bake_Torch" / f"ldrm_{f:04d}.exr")[..., :3] for f in range(1, 5)])
+    lv = shell_levels(maps, CubeLayout(16, 1))
+    tau = _managed(obj)["shell"].data.materials[0].node_tree.nodes
+    assert next(n for n in tau if n.bl_idname == "ShaderNodeMath").inputs[1].default_value == pytest.approx(
+        1.0 / lv.peak, rel=KEY_TOL)
+    for f in range(1, 5):
+        rgb = lv.colour[f - 1] * np.array(light.color) * light.energy * 2.0 * lv.peak
+        scene.frame_set(f)
+        got = twin.data.energy * np.array(twin.data.color[:])
+        np.testing.assert_allclose(got, rgb, rtol=KEY_TOL)
+    assert not ldrm.operators.eevee.is_stale(light)
+
+
+def test_each_twin_ignores_the_other_lights_shells(ldrm, tmp_path):
+    scene, a = _baked_light(tmp_path, frames=(1, 1), name="A", location=(-1.0, 0.0, 1.5))
+    _, b = _baked_light(tmp_path, frames=(1, 1), name="B", location=(1.0, 0.0, 1.5))
+    for o in (a, b):
+        ldrm.operators.eevee.enable(o, scene)
+    for me, you in ((a, b), (b, a)):
+        links = _managed(me)["twin"].light_linking.blocker_collection
+        assert list(links.objects) == [_managed(you)["shell"]]
+        assert all(i.light_linking.link_state == "EXCLUDE" for i in links.collection_objects)
+    ldrm.operators.eevee.disable(b.data)
+    assert _managed(a)["twin"].light_linking.blocker_collection is None  # nothing foreign left to ignore
+    assert not any(c.get("ldrm_shadow_link") for c in bpy.data.collections)
+
+
+def test_a_light_without_shadows_gets_spots(ldrm, tmp_path):
+    scene, obj = _baked_light(tmp_path, frames=(1, 1))
+    obj.data.use_shadow = False  # nothing would print the map: the shell needs the light's shadow
+    obj.data.ldrm.eevee_spots = 8
+    info = ldrm.operators.eevee.enable(obj, scene)
+    assert info["method"] == "spots" and len(ldrm.operators.eevee.cluster_spots(obj.data)) == 8
+
+
+# ----- renders -----------------------------------------------------------------------------------------------
+
+def test_cycles_renders_the_same_with_the_shell(ldrm, tmp_path):
+    scene, obj = _room(tmp_path)
+    assert bpy.ops.ldrm.bake() == {"FINISHED"}
+    without = bh.render(tmp_path / "without.exr")
+    assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
+    assert _managed(obj)
+    with_ = bh.render(tmp_path / "with.exr")
+    np.testing.assert_array_equal(with_, without)
+
+
+def test_eevee_wall_pattern_matches_cycles(ldrm, tmp_path):
+    scene, obj = _room(tmp_path)
+    assert bpy.ops.ldrm.bake() == {"FINISHED"}  # default parameters: frequency 1.5
+    cyc_ldrm = bh.render(tmp_path / "c_ldrm.exr")
+    cyc_plain = bh.render_plain(tmp_path / "c_plain.exr", obj)
+    assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
+    eevee_settings(scene, res=(48, 48), samples=FIDELITY_SAMPLES)
+    eev_ldrm = bh.render(tmp_path / "e_ldrm.exr")
+    eev_plain = bh.render_plain(tmp_path / "e_plain.exr", obj)
+
+    lit = ((bh.luminance(cyc_plain) > 0.05 * bh.luminance(cyc_plain).max())
+           & (bh.luminance(eev_plain) > 0.05 * bh.luminance(eev_plain).max()))
+    pattern_c = bh.luminance(cyc_ldrm)[lit] / bh.luminance(cyc_plain)[lit]
+    pattern_e = bh.luminance(eev_ldrm)[lit] / bh.luminance(eev_plain)[lit]
+    corr = float(np.corrcoef(pattern_c, pattern_e)[0, 1])
+    ratio = float(bh.luminance(eev_ldrm).mean() / bh.luminance(cyc_ldrm).mean())
+    print(f"shell: wall pattern correlation EEVEE/Cycles {corr:.3f}; mean EEVEE/Cycles {ratio:.4f}; pattern "
+          f"spread {pattern_c.std():.3f}")
+    assert pattern_c.std() > 0.1  # there is a pattern to match
+    assert corr >= MIN_WALL_CORRELATION
+    assert ratio == pytest.approx(1.0, abs=MEAN_RATIO_TOL)
+
+
+def test_rebake_with_a_new_seed_shows_the_new_map_in_eevee(ldrm, tmp_path):
+    scene, obj = _room(tmp_path)
+    assert bpy.ops.ldrm.bake() == {"FINISHED"}
+    assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
+    eevee_settings(scene, res=(48, 48), samples=1)
+    old = bh.render(tmp_path / "old.exr")
+    obj.data.ldrm.seed += 17
+    assert bpy.ops.ldrm.bake() == {"FINISHED"}  # no second button
+    new = bh.render(tmp_path / "new.exr")
+    ldrm.operators.eevee.disable(obj.data)    # the reference: EEVEE set up from scratch on the new bake
+    ldrm.operators.eevee.enable(obj, scene)
+    fresh = bh.render(tmp_path / "fresh.exr")
+    print(f"EEVEE after the re-bake vs set up afresh {bh.rel_diff(new, fresh):.2e}; old map vs new "
+          f"{bh.rel_diff(old, fresh):.2%}")
+    assert bh.rel_diff(old, fresh) > 0.05, "the new seed did not change the picture; nothing was tested"
+    assert bh.rel_diff(new, fresh) < 1e-3

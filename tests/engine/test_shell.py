@@ -1,0 +1,79 @@
+"""The EEVEE shadow shell (ldrm_addon/shell.py): its cube reproduces the atlas lookup exactly, its levels are
+bounded and its bad input is refused."""
+
+import numpy as np
+import pytest
+
+from ldrm_addon.cubemap import FACE_NAMES, CubeLayout
+from ldrm_addon.errors import ParameterError
+from ldrm_addon.shell import BLACK, LUMA, shell_levels, shell_mesh, transmission
+
+# Interpolating the corner UVs is the rasteriser's job; on a plane face it reproduces the lookup up to rounding.
+UV_TOL = 1e-12
+
+
+@pytest.mark.parametrize("size,border", [(16, 1), (64, 2), (5, 0)])
+def test_interpolated_corner_uvs_are_the_atlas_lookup(size, border):
+    lay = CubeLayout(size, border)
+    v, f, uv = shell_mesh(lay)
+    rng = np.random.default_rng(7)
+    for quad in f:
+        a, b = rng.uniform(0.01, 0.99, (2, 500))  # strictly inside the face: no tie with a neighbour
+        p0, p1, p2, p3 = v[quad]
+        q0, q1, q2, q3 = uv[quad]
+        w = [(1 - a) * (1 - b), a * (1 - b), a * b, (1 - a) * b]
+        pts = sum(wi[:, None] * pi for wi, pi in zip(w, (p0, p1, p2, p3)))
+        got = sum(wi[:, None] * qi for wi, qi in zip(w, (q0, q1, q2, q3)))
+        px, py, _ = lay.direction_to_pixel(pts)
+        want = np.stack([px / lay.width, 1.0 - py / lay.height], axis=1)
+        assert np.abs(got - want).max() < UV_TOL
+
+
+def test_each_face_is_planar_outward_and_lands_on_its_own_tile():
+    lay = CubeLayout(16, 1)
+    v, f, uv = shell_mesh(lay)
+    for i, quad in enumerate(f):
+        p = v[quad]
+        centre = p.mean(axis=0)
+        normal = np.cross(p[1] - p[0], p[2] - p[0])
+        assert np.dot(normal, centre) > 0  # outward
+        assert np.allclose(np.dot(p - p[0], normal), 0.0)  # planar
+        x, y, w, h = lay.rect(FACE_NAMES[i])
+        px, py = uv[quad, 0] * lay.width, (1.0 - uv[quad, 1]) * lay.height
+        assert np.allclose(sorted({round(c, 9) for c in px}), [x, x + w])
+        assert np.allclose(sorted({round(c, 9) for c in py}), [y, y + h])
+
+
+def test_levels_peak_and_colour():
+    lay = CubeLayout(8, 1)
+    a = np.zeros((3, lay.height, lay.width, 3))
+    a[0] = (1.0, 0.5, 0.25)
+    a[1, 3, 4] = (4.0, 4.0, 4.0)   # one hot texel sets the peak
+    lv = shell_levels(a, lay)
+    assert lv.peak == pytest.approx(4.0)
+    assert lv.colour[0] @ LUMA == pytest.approx(1.0)
+    assert lv.colour[0] == pytest.approx(np.array([1.0, 0.5, 0.25]) / (np.array([1.0, 0.5, 0.25]) @ LUMA))
+    assert np.all(lv.colour[2] == 1.0)  # a black frame keeps a neutral colour, not 0 / 0
+    t = transmission(a, lv.peak)
+    assert t.min() >= 0.0 and t.max() == pytest.approx(1.0)
+
+
+def test_a_black_map_gives_an_opaque_shell_not_nan():
+    lay = CubeLayout(4, 1)
+    lv = shell_levels(np.zeros((1, lay.height, lay.width, 3)), lay)
+    assert lv.peak == BLACK and np.all(np.isfinite(lv.colour))
+    assert np.all(transmission(np.zeros((lay.height, lay.width, 3)), lv.peak) == 0.0)
+
+
+@pytest.mark.parametrize("bad,msg", [(np.nan, "NaN"), (np.inf, "NaN or infinite"), (-1.0, "negative")])
+def test_bad_maps_are_refused(bad, msg):
+    lay = CubeLayout(4, 1)
+    a = np.ones((1, lay.height, lay.width, 3))
+    a[0, 2, 2, 1] = bad
+    with pytest.raises(ParameterError, match=msg):
+        shell_levels(a, lay)
+
+
+def test_a_wrong_shape_says_what_it_expected():
+    with pytest.raises(ParameterError, match=r"\(frames, 12, 18, 3\+\)"):
+        shell_levels(np.ones((12, 18, 3)), CubeLayout(4, 1))
