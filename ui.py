@@ -90,7 +90,7 @@ class DATA_PT_ldrm_eevee(_LightPanel, bpy.types.Panel):
             layout.prop(s, "eevee_spots")
         row = layout.row(align=True)
         row.operator("ldrm.eevee_enable", icon="LIGHT_SPOT",
-                     text="Update EEVEE Cluster" if s.eevee_active else "Set Up EEVEE Cluster")
+                     text="Update EEVEE" if s.eevee_active else "Set Up EEVEE")
         sub = row.row(align=True)
         sub.enabled = s.eevee_active
         sub.operator("ldrm.eevee_disable", icon="X", text="Remove")

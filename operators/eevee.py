@@ -419,11 +419,12 @@ def refresh(light, scene) -> bool:
 # ----- operators ----------------------------------------------------------------------------------------------
 
 class LDRM_OT_eevee_enable(LdrmLightsPoll, bpy.types.Operator):
-    """Show the LDRM in EEVEE: spot lights at the light, fitted to its map frame by frame (real shadows; the
-    point light stays for Cycles). Re-run after a re-bake or after changing energy, colour or strength"""
+    """Show the LDRM in EEVEE by the light's EEVEE Method: a shadow shell (one light inside a cube whose shadow
+    is the map) or spot lights fitted to the map (real shadows; the point light stays for Cycles). Bakes keep it
+    up to date; re-run after changing energy, colour or strength"""
 
     bl_idname = "ldrm.eevee_enable"
-    bl_label = "Set Up EEVEE Cluster"
+    bl_label = "Set Up EEVEE"
     bl_options = {"REGISTER", "UNDO"}
 
     all_lights: BoolProperty(name="All LDRM Lights", default=False,
@@ -460,14 +461,14 @@ class LDRM_OT_eevee_enable(LdrmLightsPoll, bpy.types.Operator):
 
 
 class LDRM_OT_eevee_disable(PointLightPoll, bpy.types.Operator):
-    """Remove the EEVEE spot cluster and restore the point light exactly as it was"""
+    """Remove the EEVEE shell or spot cluster and restore the point light exactly as it was"""
 
     bl_idname = "ldrm.eevee_disable"
-    bl_label = "Remove EEVEE Cluster"
+    bl_label = "Remove EEVEE Helpers"
     bl_options = {"REGISTER", "UNDO"}
 
     all_lights: BoolProperty(name="All LDRM Lights", default=False,
-                             description="Remove the clusters of every light in the file")
+                             description="Remove the EEVEE helpers of every light in the file")
 
     def execute(self, context):
         if self.all_lights:
@@ -479,7 +480,7 @@ class LDRM_OT_eevee_disable(PointLightPoll, bpy.types.Operator):
                 self.report({"ERROR"}, str(exc))
                 return {"CANCELLED"}
         n = sum(disable(la) for la in lights)
-        self.report({"INFO"}, f"removed {n} EEVEE cluster(s)" if n else "no EEVEE cluster to remove")
+        self.report({"INFO"}, f"removed the EEVEE helpers of {n} light(s)" if n else "no EEVEE helpers to remove")
         return {"FINISHED"}
 
 

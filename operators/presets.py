@@ -136,7 +136,7 @@ def _active_collection(context):
 
 
 def add_torch(context, preset: str = "torch", flame: bool = True, with_eevee: bool = True) -> dict:
-    """Add a point light at the 3D cursor with ``preset``, bake its LDRM (and flame, and EEVEE cluster), and make
+    """Add a point light at the 3D cursor with ``preset``, bake its LDRM (and flame, and EEVEE helpers), and make
     it the active object. Returns what was done. Raises LdrmError; the light stays (undo removes it)."""
     scene = context.scene
     if not bpy.data.filepath:
@@ -212,8 +212,8 @@ class LDRM_OT_add_torch(bpy.types.Operator):
     preset: EnumProperty(name="Preset", items=ADD_ITEMS, default="torch", description="What kind of fire")
     flame: BoolProperty(name="Bake Flame", default=True,
                         description="Bake the flame sprites and show them on a fan of planes at the light")
-    eevee: BoolProperty(name="EEVEE Cluster", default=True,
-                        description="Set up the EEVEE spot cluster so the flicker shows in EEVEE too")
+    eevee: BoolProperty(name="EEVEE", default=True,
+                        description="Set up the EEVEE stand-in (shadow shell or spot cluster) so the flicker shows in EEVEE too")
 
     @classmethod
     def poll(cls, context):
@@ -230,7 +230,7 @@ class LDRM_OT_add_torch(bpy.types.Operator):
             return {"CANCELLED"}
         parts = [k for k in ("flame", "eevee") if done[k]]
         self.report({"INFO"}, f"added {done['object']}: LDRM baked" + (", " + " and ".join(
-            {"flame": "flame baked", "eevee": "EEVEE cluster set up"}[k] for k in parts) if parts else ""))
+            {"flame": "flame baked", "eevee": "EEVEE set up"}[k] for k in parts) if parts else ""))
         return {"FINISHED"}
 
 

@@ -120,8 +120,12 @@ def test_add_torch_sets_up_eevee(ldrm, tmp_path):
     scene.frame_start, scene.frame_end = 1, 2
     bh.save_blend(tmp_path / "eevee.blend")
     assert bpy.ops.ldrm.add_torch(flame=False) == {"FINISHED"}
-    light = bpy.context.active_object.data
-    assert light.ldrm.eevee_active and len(ldrm.operators.eevee.cluster_spots(light)) > 0
+    obj = bpy.context.active_object
+    light = obj.data
+    assert light.ldrm.eevee_active
+    # the default EEVEE method: a twin light and its shadow shell, two objects (the spot cluster made 128)
+    assert sorted(o.get("ldrm_eevee_shell") for o in obj.children if "ldrm_eevee_shell" in o) == ["shell", "twin"]
+    assert not ldrm.operators.eevee.cluster_spots(light)
 
 
 def test_status_reports_and_flags_outdated_bakes(ldrm, tmp_path):
