@@ -20,6 +20,7 @@ status=0
 summary=()
 total_passed=0
 total_failed=0
+engine_keys=()
 for line in $lines; do
   pyver="$(ldrm_line_python "$line")"
   if ! ldrm_find_python "$pyver" >/dev/null; then
@@ -35,7 +36,20 @@ for line in $lines; do
   fi
   t1=$SECONDS
   echo "===== Blender $line ($("$py" -c 'import bpy, numpy, sys; print("bpy", bpy.app.version_string, "| Python", sys.version.split()[0], "| numpy", numpy.__version__)' 2>/dev/null)) =====" >&2
-  "$py" -m pytest tests "$@" 2>&1 | tee "$log/$line.txt"
+  # The engine tests (tests/engine) never import bpy: on a line whose Python, numpy and OpenImageIO are exactly
+  # those of a line already tested in this run (5.3 and 5.2), they would repeat the same run, so only the Blender
+  # tests run there (keeps the whole suite within CI's 10 minutes on 2 cores).
+  key="$("$py" -c 'import sys, numpy, OpenImageIO as o; print(sys.version.split()[0], numpy.__version__, o.VERSION_STRING)' 2>/dev/null)"
+  suites=(tests)
+  for seen in "${engine_keys[@]}"; do
+    if [ "${seen#* }" = "$key" ]; then
+      suites=(tests/blender)
+      echo "test: Blender $line: engine tests skipped, same Python/numpy/OpenImageIO ($key) as Blender ${seen%% *}, which ran them" >&2
+      break
+    fi
+  done
+  [ "${suites[0]}" = "tests" ] && engine_keys+=("$line $key")
+  "$py" -m pytest "${suites[@]}" "$@" 2>&1 | tee "$log/$line.txt"
   rc=${PIPESTATUS[0]}
   [ "$rc" -ne 0 ] && status=1
   result="$(grep -E '^=* ?[0-9]+ (passed|failed|error)|^[0-9]+ (passed|failed)|no tests ran' "$log/$line.txt" | tail -1 | sed 's/=//g; s/^ *//; s/ *$//')"
