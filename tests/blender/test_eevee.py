@@ -222,14 +222,17 @@ def test_cycles_renders_the_same_with_the_cluster(ldrm, tmp_path):
     np.testing.assert_array_equal(with_, without)
 
 
-def test_eevee_wall_pattern_matches_cycles(ldrm, tmp_path):
+def wall_pattern(tmp_path, method: str, samples: int) -> tuple[float, float, float]:
+    """Bake the room's light (default parameters: frequency 1.5), set up EEVEE by ``method`` and return the wall
+    pattern's correlation EEVEE/Cycles, the mean EEVEE/Cycles and the Cycles pattern's spread, each engine's
+    render divided by a plain light's in the same engine."""
     scene, obj = _room(tmp_path)
-    assert bpy.ops.ldrm.bake() == {"FINISHED"}  # default parameters: frequency 1.5, 64-texel map
+    assert bpy.ops.ldrm.bake() == {"FINISHED"}
     cyc_ldrm = bh.render(tmp_path / "c_ldrm.exr")
     cyc_plain = bh.render_plain(tmp_path / "c_plain.exr", obj)
-    obj.data.ldrm.eevee_method = "SPOTS"
-    assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}  # the default 128 spots
-    eevee_settings(scene, res=(48, 48), samples=1)
+    obj.data.ldrm.eevee_method = method
+    assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}  # the default 128 spots for SPOTS
+    eevee_settings(scene, res=(48, 48), samples=samples)
     eev_ldrm = bh.render(tmp_path / "e_ldrm.exr")
     eev_plain = bh.render_plain(tmp_path / "e_plain.exr", obj)
 
@@ -240,9 +243,14 @@ def test_eevee_wall_pattern_matches_cycles(ldrm, tmp_path):
     pattern_e = bh.luminance(eev_ldrm)[lit] / bh.luminance(eev_plain)[lit]
     corr = float(np.corrcoef(pattern_c, pattern_e)[0, 1])
     ratio = float(bh.luminance(eev_ldrm).mean() / bh.luminance(cyc_ldrm).mean())
-    print(f"wall pattern correlation EEVEE/Cycles {corr:.3f}; mean EEVEE/Cycles {ratio:.4f}; pattern spread "
-          f"{pattern_c.std():.3f}")
-    assert pattern_c.std() > 0.1  # there is a pattern to match
+    print(f"{method}: wall pattern correlation EEVEE/Cycles {corr:.3f}; mean EEVEE/Cycles {ratio:.4f}; pattern "
+          f"spread {pattern_c.std():.3f}")
+    return corr, ratio, float(pattern_c.std())
+
+
+def test_eevee_wall_pattern_matches_cycles(ldrm, tmp_path):
+    corr, ratio, spread = wall_pattern(tmp_path, "SPOTS", samples=1)
+    assert spread > 0.1  # there is a pattern to match
     assert corr >= MIN_WALL_CORRELATION
     assert ratio == pytest.approx(1.0, abs=MEAN_RATIO_TOL)
 

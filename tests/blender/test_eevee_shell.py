@@ -5,14 +5,13 @@ EEVEE renders are tiny (48 x 48); the fidelity test needs enough samples to aver
 transparent shadows, the others use one sample (deterministic: the same scene renders the same pixels).
 """
 
-import math
 
 import bpy
 import numpy as np
 import pytest
 
 import blender_helpers as bh
-from test_eevee import FACTORS, _baked_light, _counts, _room, eevee_settings, rna_state
+from test_eevee import FACTORS, _baked_light, _counts, _room, eevee_settings, rna_state, wall_pattern
 
 # Keyframes are float32: relative rounding 6e-8 of energies of order 1-100.
 KEY_TOL = 1e-5
@@ -125,24 +124,8 @@ def test_cycles_renders_the_same_with_the_shell(ldrm, tmp_path):
 
 
 def test_eevee_wall_pattern_matches_cycles(ldrm, tmp_path):
-    scene, obj = _room(tmp_path)
-    assert bpy.ops.ldrm.bake() == {"FINISHED"}  # default parameters: frequency 1.5
-    cyc_ldrm = bh.render(tmp_path / "c_ldrm.exr")
-    cyc_plain = bh.render_plain(tmp_path / "c_plain.exr", obj)
-    assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
-    eevee_settings(scene, res=(48, 48), samples=FIDELITY_SAMPLES)
-    eev_ldrm = bh.render(tmp_path / "e_ldrm.exr")
-    eev_plain = bh.render_plain(tmp_path / "e_plain.exr", obj)
-
-    lit = ((bh.luminance(cyc_plain) > 0.05 * bh.luminance(cyc_plain).max())
-           & (bh.luminance(eev_plain) > 0.05 * bh.luminance(eev_plain).max()))
-    pattern_c = bh.luminance(cyc_ldrm)[lit] / bh.luminance(cyc_plain)[lit]
-    pattern_e = bh.luminance(eev_ldrm)[lit] / bh.luminance(eev_plain)[lit]
-    corr = float(np.corrcoef(pattern_c, pattern_e)[0, 1])
-    ratio = float(bh.luminance(eev_ldrm).mean() / bh.luminance(cyc_ldrm).mean())
-    print(f"shell: wall pattern correlation EEVEE/Cycles {corr:.3f}; mean EEVEE/Cycles {ratio:.4f}; pattern "
-          f"spread {pattern_c.std():.3f}")
-    assert pattern_c.std() > 0.1  # there is a pattern to match
+    corr, ratio, spread = wall_pattern(tmp_path, "SHELL", samples=FIDELITY_SAMPLES)
+    assert spread > 0.1  # there is a pattern to match
     assert corr >= MIN_WALL_CORRELATION
     assert ratio == pytest.approx(1.0, abs=MEAN_RATIO_TOL)
 
@@ -163,3 +146,19 @@ def test_rebake_with_a_new_seed_shows_the_new_map_in_eevee(ldrm, tmp_path):
           f"{bh.rel_diff(old, fresh):.2%}")
     assert bh.rel_diff(old, fresh) > 0.05, "the new seed did not change the picture; nothing was tested"
     assert bh.rel_diff(new, fresh) < 1e-3
+
+
+def test_the_panel_names_the_method_and_shows_spots_only_for_the_cluster(ldrm, tmp_path):
+    from test_flame_autosize import _draw
+
+    scene, obj = _baked_light(tmp_path, frames=(1, 1))
+    panel = ldrm.ui.DATA_PT_ldrm_eevee
+    props, labels = _draw(panel, obj.data, scene)
+    assert "eevee_method" in props and "eevee_spots" not in props
+    ldrm.operators.eevee.enable(obj, scene)
+    assert "Shadow shell in EEVEE" in _draw(panel, obj.data, scene)[1]
+    obj.data.ldrm.eevee_method = "SPOTS"
+    obj.data.ldrm.eevee_spots = 8
+    ldrm.operators.eevee.enable(obj, scene)
+    props, labels = _draw(panel, obj.data, scene)
+    assert "eevee_spots" in props and "8 spots in EEVEE" in labels
