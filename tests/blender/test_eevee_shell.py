@@ -57,6 +57,9 @@ def test_shell_is_the_default_and_is_made_and_removed_exactly(ldrm, tmp_path):
     assert tex.image == obj.data.ldrm.image  # the very image (and frames) the light tree plays
     assert obj.data.ldrm.eevee_collection.name in ldrm.operators.common.helpers_collection(scene).children
     assert rna_state(other.data) == before["other"]
+    once = _counts() | {"meshes": len(bpy.data.meshes)}
+    assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}  # re-run: replaced, not duplicated
+    assert _counts() | {"meshes": len(bpy.data.meshes)} == once and len(obj.children) == 2
 
     assert bpy.ops.ldrm.eevee_disable() == {"FINISHED"}
     assert rna_state(obj.data) == before["light"]
