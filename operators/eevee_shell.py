@@ -4,9 +4,9 @@
 
 * a *twin* point light (EEVEE only: its light node tree's strength is 0, so Cycles adds nothing for it, the same
   trick as the spot cluster) with the point light's shadow settings, keyed per frame to ``power x peak`` in the
-  map's mean colour; jittered soft shadows with no over-blur, because EEVEE re-renders a transparent shadow every
-  sample anyway and the filtered soft shadow darkens partial transparency (measured: 50 % transmission showed as
-  32 % filtered, 49 % jittered);
+  map's mean colour; jittered soft shadows with no over-blur, because the filtered soft shadow darkens partial
+  transparency (measured: 50 % transmission showed as 32 % filtered, 49 % jittered) and jitter measured no dearer
+  here (8 lights: 3.54x a plain light with it, 3.69x without, one run);
 * a *shell* cube of six UV-mapped quads around it, seen only by shadows, whose EEVEE material passes
   ``Y(map) / peak`` through the same image (and image user: frame mapping) the light tree plays. Its Cycles
   output is a plain Transparent BSDF, so Cycles renders exactly as without it;
