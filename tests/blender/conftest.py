@@ -50,4 +50,8 @@ def clean_file(ldrm):
     """An empty file for every test, with the extension still enabled."""
     bpy.ops.wm.read_homefile(use_empty=True)
     assert hasattr(bpy.types.Light, "ldrm"), "the ldrm extension is not registered"
+    # EEVEE allocates and clears its whole shadow pool on every render: in software GL the default 512 MB cost
+    # 0.6 of 6 CPU seconds for a 32 x 32 render (measured); 128 MB still holds 512 shadow pages, far more than
+    # any test scene uses (128 spots). Tests of the pool itself set their own size.
+    bpy.context.scene.eevee.shadow_pool_size = "128"
     yield

@@ -118,7 +118,7 @@ def test_torch_flame_is_brighter_than_its_wall_and_never_darkens_it_eevee(ldrm, 
     alpha = _coverage(ldrm, scene, torch, tmp_path)
     bh.cycles(scene, res=RES, samples=1)
     scene.render.engine = bh.eevee_engine()
-    scene.eevee.taa_render_samples = 4
+    scene.eevee.taa_render_samples = 1  # the sprite is not stochastic (measured: 205x, 0 % darker; 4 samples: 183x)
     shown, wall = _measure(ldrm, scene, torch, tmp_path, "eevee")
     _check(shown, wall, alpha, "EEVEE")
 

@@ -54,9 +54,8 @@ def _spot_keys(obj):
     return np.array(out)
 
 
-@pytest.mark.parametrize("method", ["SHELL", "SPOTS"])
-def test_untick_renders_a_plain_light_in_both_engines_and_tick_brings_the_ldrm_back(ldrm, tmp_path, method):
-    scene, obj = _room(tmp_path, method=method)
+def test_untick_renders_a_plain_light_in_both_engines_and_tick_brings_the_ldrm_back(ldrm, tmp_path):
+    scene, obj = _room(tmp_path, method="SHELL")
     renders = {}
     for engine in ("cycles", "eevee"):
         bh.cycles(scene, res=(32, 32), samples=2) if engine == "cycles" else _eevee(scene)
@@ -73,6 +72,25 @@ def test_untick_renders_a_plain_light_in_both_engines_and_tick_brings_the_ldrm_b
         assert ldrm_vs_plain > 0.02, f"{engine}: the LDRM light looks like a plain one; nothing was tested"
         assert off_vs_plain <= PLAIN_TOL, f"{engine}: unticked LDRM is {off_vs_plain:.2%} off a plain light"
         assert back_vs_on <= BACK_TOL, f"{engine}: ticked again, the light is {back_vs_on:.2%} off the LDRM"
+
+
+@pytest.mark.parametrize("method", ["SHELL", "SPOTS"])
+def test_untick_hides_either_methods_helpers_and_tick_shows_them(ldrm, tmp_path, method):
+    """The toggle is the same for both EEVEE methods (the render test above shows its effect with the shell):
+    unticked, the helpers' collection is out of the render and the point light's EEVEE factors are back;
+    ticked, the reverse."""
+    scene, obj = _room(tmp_path, method=method)
+    light, coll = obj.data, obj.data.ldrm.eevee_collection
+    saved = list(light.ldrm.eevee_saved_factors)
+    helpers = [o for o in coll.all_objects]
+    assert helpers and saved == [1.0, 1.0, 1.0, 1.0]
+    factors = lambda: [getattr(light, f) for f in ldrm.operators.eevee.FACTORS]  # noqa: E731
+    assert factors() == [0.0] * 4 and not coll.hide_render
+    light.ldrm.enabled = False
+    assert coll.hide_render and factors() == saved
+    light.ldrm.enabled = True
+    assert not coll.hide_render and factors() == [0.0] * 4
+    assert list(coll.all_objects) == helpers  # nothing made or lost by the toggle
 
 
 def test_untick_stops_the_dancing_shadows_and_tick_restores_them(ldrm, tmp_path):
