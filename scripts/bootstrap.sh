@@ -29,9 +29,9 @@ stamp="$venv/.ldrm-requirements"
 if ! cmp -s "$req" "$stamp" 2>/dev/null; then
   echo "bootstrap: installing $(basename "$req") into $venv (the bpy wheel is about 400 MB)" >&2
   "$venv/bin/python" -m pip install --quiet --disable-pip-version-check --upgrade pip >&2
-  # --no-compile: the bpy wheel holds thousands of Blender scripts; compiling them all took 16 of 38 s (measured),
-  # while Python compiles the few a session imports on first use.
-  "$venv/bin/python" -m pip install --quiet --disable-pip-version-check --no-compile -r "$req" >&2
+  # Not --no-compile: it saved 16 of 38 s here, but Blender never writes .pyc files (sys.dont_write_bytecode), so
+  # every bpy process then compiled its startup scripts again: the suite took 65 s longer (measured).
+  "$venv/bin/python" -m pip install --quiet --disable-pip-version-check -r "$req" >&2
   cp "$req" "$stamp"
 fi
 if [ "${1:-}" = "--print-python" ]; then
