@@ -30,7 +30,8 @@ if ! cmp -s "$req" "$stamp" 2>/dev/null; then
   echo "bootstrap: installing $(basename "$req") into $venv (the bpy wheel is about 400 MB)" >&2
   "$venv/bin/python" -m pip install --quiet --disable-pip-version-check --upgrade pip >&2
   # Not --no-compile: it saved 16 of 38 s here, but Blender never writes .pyc files (sys.dont_write_bytecode), so
-  # every bpy process then compiled its startup scripts again: the suite took 65 s longer (measured).
+  # every bpy process then compiled its startup scripts again (no .pyc in bpy/ after a run; the suite took 676 s
+  # against 611 s, one run each).
   "$venv/bin/python" -m pip install --quiet --disable-pip-version-check -r "$req" >&2
   cp "$req" "$stamp"
 fi
