@@ -238,7 +238,7 @@ def wall_pattern(tmp_path, method: str, samples: int) -> tuple[float, float, flo
     eevee_settings(scene, res=(48, 48), samples=samples)
     eev_ldrm = bh.render(tmp_path / "e_ldrm.exr")
     # The plain light has no stochastic transparency to average: PLAIN_REFERENCE_SAMPLES give its picture
-    # (measured: correlation within 0.002 of a reference at the LDRM's samples) at a fraction of the cost.
+    # (measured: correlation 0.004 lower than with a reference at the LDRM's 32 samples) at a fraction of the cost.
     scene.eevee.taa_render_samples = min(samples, PLAIN_REFERENCE_SAMPLES)
     eev_plain = bh.render_plain(tmp_path / "e_plain.exr", obj)
 
