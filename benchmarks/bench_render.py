@@ -9,7 +9,8 @@ Sections (each prints a table; the cost tables are also plotted to one PNG with 
   samples, 4 bounces): plain point lights against LDRM lights projecting 64, 256 and 1024-texel maps (paper
   Figure 12), and against lights that also carry an EEVEE cluster (which Cycles must ignore). EEVEE (160 x 120, 16
   samples): plain point lights against LDRM clusters of 64, 128 and 256 spots (in EEVEE the map size does not
-  reach the renderer; the spot count is its angular detail). Ratios are medians of interleaved rounds.
+  reach the renderer; the spot count is its angular detail). Ratios are medians over interleaved rounds of the
+  round's variant / plain time.
 * samples: one light of radius 0.1 m, shadow samples 1 to 257 as ``ldrm.paper_settings`` maps them (Figure 14,
   right), LDRM against plain in both engines.
 * aa: anti-aliasing on against off at 33 samples (Figure 14, left).
@@ -19,7 +20,8 @@ Sections (each prints a table; the cost tables are also plotted to one PNG with 
   with the fit's own correlation over the whole sphere.
 
 Times are CPU seconds of the render (all threads), not wall time: on a shared machine wall time swung 7-20 s for
-one render while CPU time stayed within 10 %. Ratios are still noisy to about +-0.1.
+one render while CPU time stayed within 10 %; over minutes CPU time drifts too (+-20 %), which a ratio within
+one round cancels. Ratios are still noisy to about +-0.1 between runs.
 """
 
 import argparse
@@ -180,17 +182,33 @@ def render_time() -> float:
 
 
 def timed_rounds(scene, variants, names, rounds, setup=None) -> dict:
-    """Median render time per variant name, rounds interleaved (one warm-up render each first)."""
+    """Median render time per variant name, rounds interleaved (one warm-up render each first; the order flips
+    every round so no variant always follows the same one)."""
+    times = _timed(scene, variants, names, rounds, setup)
+    return {n: statistics.median(ts) for n, ts in times.items()}
+
+
+def _timed(scene, variants, names, rounds, setup=None) -> dict:
     times = {n: [] for n in names}
     for r in range(rounds + 1):
-        for n in names:
+        for n in (names if r % 2 == 0 else names[::-1]):
             show_only(scene, variants, n)
             if setup:
                 setup(n)
             t = render_time()
             if r:  # round 0 compiles shaders and fills caches
                 times[n].append(t)
-    return {n: statistics.median(ts) for n, ts in times.items()}
+    return times
+
+
+def paired_ratios(scene, variants, names, rounds) -> dict:
+    """Per variant: the median over rounds of its time divided by plain's time in the same round (``plain_s``:
+    plain's median time). On this shared 2-core machine the same render's CPU time drifts by +-20 % over minutes;
+    dividing within a round cancels the drift that a ratio of two medians keeps."""
+    times = _timed(scene, variants, names, rounds)
+    out = {n: statistics.median(a / b for a, b in zip(times[n], times["plain"])) for n in names}
+    out["plain"] = 1.0
+    return out | {"plain_s": statistics.median(times["plain"])}
 
 
 def bake_map(size, folder):
@@ -225,15 +243,13 @@ def section_cost(args, tmp):
         if "cycles" in args.engines:
             # Cycles ignores the EEVEE helpers: one cluster variant and the shell show it (the same LDRM lights)
             names = ["plain", "noise 4D"] + [f"map {s}" for s in maps] + [f"spots {c}" for c in spot_counts[:1]]
-            t = timed_rounds(scene, vs, names + ["shell"], args.rounds)
-            cyc[n] = {k: t[k] / t["plain"] for k in t} | {"plain_s": t["plain"]}
+            cyc[n] = paired_ratios(scene, vs, names + ["shell"], args.rounds)
             print(f"  {n} light(s): Cycles plain {cyc[n]['plain_s']:.2f} s CPU", flush=True)
         if "eevee" in args.engines:
             scene.render.engine = EEVEE[0]
             scene.eevee.taa_render_samples = args.eevee_samples
             enames = ["plain", "shell"] + [f"spots {c}" for c in spot_counts]
-            t = timed_rounds(scene, vs, enames, max(2, args.rounds - 1))
-            eev[n] = {k: t[k] / t["plain"] for k in enames} | {"plain_s": t["plain"]}
+            eev[n] = paired_ratios(scene, vs, enames, max(2, args.rounds - 1))
             print(f"  {n} light(s): EEVEE plain {eev[n]['plain_s']:.2f} s CPU", flush=True)
     if cyc:
         print(f"\nCycles render CPU time / plain point lights (160 x 120, 32 samples, 4 bounces, light radius "

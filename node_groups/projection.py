@@ -26,7 +26,7 @@ N_MAP = "LDRM Map"  # the group's Image Texture node
 
 UV_GROUP = "LDRM Cube Atlas UV"
 PROJECTION_GROUP = "LDRM Cubemap Projection"
-UV_VERSION = 1
+UV_VERSION = 2
 PROJECTION_VERSION = 1
 VERSION_KEY = "ldrm_version"
 
@@ -63,6 +63,16 @@ class _Builder:
         if b is not None:
             self._connect(n.inputs[1], b)
         return n.outputs["Value"] if op in ("DOT_PRODUCT", "LENGTH", "DISTANCE") else n.outputs["Vector"]
+
+    def mix(self, a, b, factor):
+        """Float Mix node, factor unclamped: exactly ``a`` at factor 0 and ``b`` at 1 (a select)."""
+        n = self._place(self.tree.nodes.new("ShaderNodeMix"))
+        n.data_type, n.clamp_factor = "FLOAT", False
+        by_id = {sock.identifier: sock for sock in n.inputs}  # the names repeat for each data type
+        self._connect(by_id["Factor_Float"], factor)
+        self._connect(by_id["A_Float"], a)
+        self._connect(by_id["B_Float"], b)
+        return next(sock for sock in n.outputs if sock.identifier == "Result_Float")
 
     def separate(self, v):
         n = self._place(self.tree.nodes.new("ShaderNodeSeparateXYZ"))
@@ -103,6 +113,10 @@ def _reset(tree: bpy.types.NodeTree, sockets) -> None:
 
 
 def _build_uv(tree: bpy.types.NodeTree) -> None:
+    """Version 2: 30 shader operations a lookup where version 1 took 45 (and more constant loads); see
+    docs/paper_parameters.md for what that saves. The formulas were checked against
+    ``CubeLayout.direction_to_pixel`` in float32 at 200,000 random directions and the edge and corner ties: the
+    same face everywhere, UV within 9e-8. tests/blender/test_projection.py checks the group in renders."""
     _reset(tree, _UV_SOCKETS)
     iface = {i.name: i for i in tree.interface.items_tree if i.item_type == "SOCKET"}
     iface["Face Size"].default_value, iface["Face Size"].min_value = 64.0, 1.0
@@ -114,37 +128,38 @@ def _build_uv(tree: bpy.types.NodeTree) -> None:
     gout = tree.nodes.new("NodeGroupOutput")
     d, n, br = gin.outputs["Direction"], gin.outputs["Face Size"], gin.outputs["Border"]
 
-    # Major axis, with the engine's tie order X > Y > Z (COMPARE with epsilon 0 is exact equality, and MAXIMUM
-    # returns one of its inputs, so a tie is seen as a tie on both sides).
-    ax, ay, az = b.separate(b.vmath("ABSOLUTE", d))[:3]
-    m = b.math("MAXIMUM", ax, b.math("MAXIMUM", ay, az))
-    is_x = b.math("COMPARE", ax, m, 0.0)
-    not_x = b.math("SUBTRACT", 1.0, is_x)
-    is_y = b.math("MULTIPLY", b.math("COMPARE", ay, m, 0.0), not_x)
-    is_z = b.math("SUBTRACT", not_x, is_y)
-    major = b.vmath("DOT_PRODUCT", d, b.combine(is_x, is_y, is_z))
-    neg = b.math("LESS_THAN", major, 0.0)           # row of the atlas: 1 for -X, -Y, -Z
-    sgn = b.math("MULTIPLY_ADD", neg, -2.0, 1.0)    # +1 / -1
+    # Face choice with the engine's tie order X > Y > Z: X unless |x| < max(|y|, |z|); then Z only if |y| < |z|.
+    dx, dy, dz = b.separate(d)[:3]
+    ax, ay, az = b.math("ABSOLUTE", dx), b.math("ABSOLUTE", dy), b.math("ABSOLUTE", dz)
+    not_x = b.math("LESS_THAN", ax, b.math("MAXIMUM", ay, az))
+    z_over_y = b.math("LESS_THAN", ay, az)
+    is_z = b.math("MULTIPLY", not_x, z_over_y)
+    is_y = b.math("SUBTRACT", not_x, is_z)
+    major = b.mix(dx, b.mix(dy, dz, z_over_y), not_x)   # the signed major component M
+    m = b.math("ABSOLUTE", major)
 
-    # OpenGL face axes (cubemap.FACE_BASIS): right = (isY + isZ*sgn, 0, -isX*sgn), down = (0, isY - 1, isY*sgn).
-    right = b.combine(b.math("ADD", is_y, b.math("MULTIPLY", is_z, sgn)), 0.0,
-                      b.math("MULTIPLY", b.math("MULTIPLY", is_x, sgn), -1.0))
-    down = b.combine(0.0, b.math("SUBTRACT", is_y, 1.0), b.math("MULTIPLY", is_y, sgn))
-    s = b.math("DIVIDE", b.vmath("DOT_PRODUCT", d, right), m)
-    t = b.math("DIVIDE", b.vmath("DOT_PRODUCT", d, down), m)
-    col = b.math("MULTIPLY_ADD", is_z, 2.0, is_y)
+    # Face coordinates (cubemap.FACE_BASIS divided by |M|), with the signs moved into M or |M|:
+    # +-X: s = -z / M, t = -y / |M|;  +-Y: s = x / |M|, t = z / M;  +-Z: s = x / M, t = -y / |M|.
+    s = b.math("DIVIDE", b.mix(b.math("MULTIPLY", dz, -1.0), dx, not_x), b.mix(major, m, is_y))
+    t = b.math("DIVIDE", b.mix(b.math("MULTIPLY", dy, -1.0), dz, is_y), b.mix(m, major, is_y))
 
-    # Atlas pixels -> UV. Constant inputs fold away in Cycles' shader compiler.
+    # Atlas UV: u = (col * tile + border + (s + 1) / 2 * size) / (3 tile), col = is_y + 2 is_z;
+    # v = 1 - (row * tile + border + (t + 1) / 2 * size) / (2 tile), row = (1 - sign(M)) / 2.
+    # Everything built from Face Size and Border alone folds to a constant in Cycles' shader compiler.
     tile = b.math("MULTIPLY_ADD", br, 2.0, n)
     half = b.math("MULTIPLY", n, 0.5)
     centre = b.math("ADD", br, half)
-    px = b.math("MULTIPLY_ADD", s, half, b.math("MULTIPLY_ADD", col, tile, centre))
-    py = b.math("MULTIPLY_ADD", t, half, b.math("MULTIPLY_ADD", neg, tile, centre))
-    u = b.math("DIVIDE", px, b.math("MULTIPLY", tile, 3.0))
-    v = b.math("SUBTRACT", 1.0, b.math("DIVIDE", py, b.math("MULTIPLY", tile, 2.0)))
+    ku = b.math("DIVIDE", half, b.math("MULTIPLY", tile, 3.0))
+    kv = b.math("DIVIDE", half, b.math("MULTIPLY", tile, -2.0))
+    cu = b.math("DIVIDE", centre, b.math("MULTIPLY", tile, 3.0))
+    cv = b.math("SUBTRACT", 0.75, b.math("DIVIDE", centre, b.math("MULTIPLY", tile, 2.0)))
+    u = b.math("MULTIPLY_ADD", s, ku, b.math("MULTIPLY_ADD", not_x, 1.0 / 3.0,
+                                             b.math("MULTIPLY_ADD", is_z, 1.0 / 3.0, cu)))
+    v = b.math("MULTIPLY_ADD", t, kv, b.math("MULTIPLY_ADD", b.math("SIGN", major), 0.25, cv))
     gout.location = (b.x + 200, 0)
     tree.links.new(b.combine(u, v, 0.0), gout.inputs["UV"])
-    tree.links.new(b.math("MULTIPLY_ADD", neg, 3.0, col), gout.inputs["Face"])
+    row = b.math("LESS_THAN", major, 0.0)
+    tree.links.new(b.math("MULTIPLY_ADD", row, 3.0, b.math("ADD", not_x, is_z)), gout.inputs["Face"])
     tree[VERSION_KEY] = UV_VERSION
 
 

@@ -158,7 +158,8 @@ def test_killed_process_leaves_no_truncated_frame_and_resumes(tmp_path):
     """SIGKILL a real bake part-way: every frame file in staging reads back whole, and the next run finishes
     with the same bytes as an uninterrupted bake."""
     out, ref = tmp_path / "bake", tmp_path / "ref"
-    args = [sys.executable, "-m", "ldrm_addon", "bake-ldrm", "--frames", "1-400", "--size", "48", "--quiet"]
+    # 120 frames: the kill lands after 20 (polled every 20 ms; a frame takes about 10 ms here), far from the end
+    args = [sys.executable, "-m", "ldrm_addon", "bake-ldrm", "--frames", "1-120", "--size", "48", "--quiet"]
     proc = subprocess.Popen(args + ["--out", str(out)], cwd=ROOT)
     staging = tmp_path / ".bake.partial"
     deadline = time.time() + 60
@@ -167,7 +168,7 @@ def test_killed_process_leaves_no_truncated_frame_and_resumes(tmp_path):
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     done = sorted(staging.glob("ldrm_*.exr"))
-    assert 20 <= len(done) < 400, "the kill was meant to land part-way"
+    assert 20 <= len(done) < 120, "the kill was meant to land part-way"
     for p in done:
         assert read_image(p).shape == (2 * 50, 3 * 50, 3)
     journal = [json.loads(line) for j in staging.glob("journal-*.jsonl")
