@@ -113,10 +113,11 @@ def _reset(tree: bpy.types.NodeTree, sockets) -> None:
 
 
 def _build_uv(tree: bpy.types.NodeTree) -> None:
-    """Version 2: 30 shader operations a lookup where version 1 took 45 (and more constant loads); see
-    docs/paper_parameters.md for what that saves. The formulas were checked against
-    ``CubeLayout.direction_to_pixel`` in float32 at 200,000 random directions and the edge and corner ties: the
-    same face everywhere, UV within 9e-8. tests/blender/test_projection.py checks the group in renders."""
+    """Version 2: 27 nodes evaluated a lookup where version 1 took 35 (Mix nodes select, the signs sit in the
+    divisor); Cycles then runs 28 % fewer instructions for the lookup (counted with cachegrind, see
+    docs/paper_parameters.md). The formulas were checked against ``CubeLayout.direction_to_pixel`` in float32
+    at 200,000 random directions and the edge and corner ties: the same face everywhere, UV within 9e-8.
+    tests/blender/test_projection.py checks the group in renders."""
     _reset(tree, _UV_SOCKETS)
     iface = {i.name: i for i in tree.interface.items_tree if i.item_type == "SOCKET"}
     iface["Face Size"].default_value, iface["Face Size"].min_value = 64.0, 1.0
