@@ -207,7 +207,6 @@ def paired_ratios(scene, variants, names, rounds) -> dict:
     dividing within a round cancels the drift that a ratio of two medians keeps."""
     times = _timed(scene, variants, names, rounds)
     out = {n: statistics.median(a / b for a, b in zip(times[n], times["plain"])) for n in names}
-    out["plain"] = 1.0
     return out | {"plain_s": statistics.median(times["plain"])}
 
 
@@ -241,7 +240,8 @@ def section_cost(args, tmp):
         vs += [add_variant(scene, f"spots {c}", n, radius=r, spots=c, map_file=maps[64]) for c in spot_counts]
         vs.append(add_variant(scene, "shell", n, radius=r, shell=True, map_file=maps[64]))
         if "cycles" in args.engines:
-            # Cycles ignores the EEVEE helpers: one cluster variant and the shell show it (the same LDRM lights)
+            # Cycles draws nothing of the EEVEE helpers but pays for them (twins' shadow links, the shells'
+            # transparent hits: docs/paper_parameters.md); one cluster variant and the shell show what
             names = ["plain", "noise 4D"] + [f"map {s}" for s in maps] + [f"spots {c}" for c in spot_counts[:1]]
             cyc[n] = paired_ratios(scene, vs, names + ["shell"], args.rounds)
             print(f"  {n} light(s): Cycles plain {cyc[n]['plain_s']:.2f} s CPU", flush=True)
