@@ -50,7 +50,8 @@ RES = (160, 120)
 
 def _material(name, rgb):
     mat = bpy.data.materials.new(name)
-    bsdf = mat.node_tree.nodes.get("Principled BSDF")
+    tree = importlib.import_module(MODULE + ".compat").material_tree(mat)  # 4.5: no tree until use_nodes
+    bsdf = tree.nodes.get("Principled BSDF")
     bsdf.inputs["Base Color"].default_value = (*rgb, 1.0)
     bsdf.inputs["Roughness"].default_value = 0.8
     return mat
