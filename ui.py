@@ -78,7 +78,7 @@ class DATA_PT_ldrm_eevee(_LightPanel, bpy.types.Panel):
 
     def draw(self, context):
         from .operators.eevee import cluster_spots, is_stale
-        from .operators.eevee_shell import managed
+        from .operators.eevee_shell import managed, view_changed
 
         layout = self.layout
         layout.use_property_split = True
@@ -101,6 +101,9 @@ class DATA_PT_ldrm_eevee(_LightPanel, bpy.types.Panel):
                          "EEVEE shows nothing yet: update")
             if is_stale(light):
                 layout.label(text="Energy, colour or strength changed: update the cluster", icon="ERROR")
+            elif view_changed(light, context.scene):
+                layout.label(text="Camera, resolution or light moved: update (shadow detail follows them)",
+                             icon="INFO")
         layout.operator_menu_enum("ldrm.paper_settings", "quality", icon="PRESET")
 
 

@@ -27,13 +27,19 @@ from numpy.typing import ArrayLike, NDArray
 from .cubemap import FACE_BASIS, FACE_NAMES, CubeLayout
 from .errors import ParameterError
 
-__all__ = ["LUMA", "ShellLevels", "shell_levels", "shell_mesh", "transmission"]
+__all__ = ["LUMA", "TWIN_TEXEL_PIXELS", "ShellLevels", "film_pixel_radius", "shell_levels", "shell_mesh",
+           "transmission", "twin_resolution_limit"]
 
 # Rec.709 / sRGB luminance weights (the maps are linear Rec.709, manifest "colorspace"): the same weights as the
 # shell material's dot product (operators/eevee_shell.py), so the engine and the shader agree on Y.
 LUMA = np.array([0.2126, 0.7152, 0.0722])
 # Below this peak luminance a map is black: the shell is then opaque and the light's power 0, never a 0 / 0.
 BLACK = 1e-12
+# Tolerance of the twin's shadow detail: a shadow texel may cover up to this many render pixels (EEVEE's own
+# choice is 0.5-1 pixel). A transparent shadow caster is redrawn every sample, so the shell's shadow map costs
+# samples x pages; one level coarser than EEVEE's choice took 8 lights from 2.5x to about 1.55x a plain light's
+# render (docs/paper_parameters.md), with the pattern's correlation unchanged.
+TWIN_TEXEL_PIXELS = 2.0
 
 
 def shell_mesh(layout: CubeLayout) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.float64]]:
@@ -106,3 +112,43 @@ def transmission(atlas: ArrayLike, peak: float) -> NDArray[np.float64]:
     """The shell's transmission of every texel, ``Y / peak`` clipped to [0, 1] (what the material computes)."""
     y = np.asarray(atlas, dtype=np.float64)[..., :3] @ LUMA
     return np.clip(y / max(float(peak), BLACK), 0.0, 1.0)
+
+
+def film_pixel_radius(frame_width: float, frame_height: float, res_x: float, res_y: float) -> float:
+    """The diagonal of one render pixel on the camera's image plane at unit depth (perspective) or in world
+    units (orthographic): ``hypot(frame_width / res_x, frame_height / res_y)``, the quantity EEVEE compares a
+    shadow texel's diagonal with when it picks a shadow-map level (its ``screen_pixel_radius``)."""
+    for name, v in (("frame width", frame_width), ("frame height", frame_height), ("resolution x", res_x),
+                    ("resolution y", res_y)):
+        if not np.isfinite(v) or v <= 0.0:
+            raise ParameterError(f"{name} must be a positive number, got {v!r}")
+    return float(np.hypot(frame_width / res_x, frame_height / res_y))
+
+
+def twin_resolution_limit(camera_depth: ArrayLike, light_distance: ArrayLike, pixel_radius: float,
+                          perspective: bool = True, pixels: float = TWIN_TEXEL_PIXELS) -> float:
+    """The twin light's shadow resolution limit (EEVEE's absolute limit: a shadow texel's diagonal at 1 m from
+    the light) for a texel no wider than ``pixels`` render pixels anywhere the camera sees the light land.
+
+    At a lit point seen by the camera at depth ``z`` (``camera_depth``) and at cube-face distance ``d``
+    (``light_distance``, the largest light-local coordinate: EEVEE's shadow maps are cube faces), one render
+    pixel spans ``pixel_radius * z`` metres (orthographic: ``pixel_radius``), i.e. ``pixel_radius * z / d`` on
+    the light's unit plane. The limit is the smallest of those over the samples, times ``pixels``; 0.0 (no
+    limit) without samples, so a light the camera does not see keeps EEVEE's own choice.
+
+    >>> round(twin_resolution_limit([3.0, 1.0], [1.5, 2.0], 0.01), 6)
+    0.01
+    """
+    z = np.asarray(camera_depth, dtype=np.float64).ravel()
+    d = np.asarray(light_distance, dtype=np.float64).ravel()
+    if z.shape != d.shape:
+        raise ParameterError(f"camera depths ({z.size}) and light distances ({d.size}) must pair up")
+    if not np.isfinite(pixel_radius) or pixel_radius <= 0.0:
+        raise ParameterError(f"the pixel radius must be a positive number, got {pixel_radius!r}")
+    if not np.isfinite(pixels) or pixels <= 0.0:
+        raise ParameterError(f"pixels must be a positive number, got {pixels!r}")
+    ok = np.isfinite(z) & np.isfinite(d) & (d > 0.0) & (z > 0.0)
+    if not ok.any():
+        return 0.0
+    footprint = pixel_radius * (z[ok] if perspective else 1.0) / d[ok]
+    return float(pixels * footprint.min())

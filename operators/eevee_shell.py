@@ -10,7 +10,11 @@
 * a *shell* cube of six UV-mapped quads around it, seen only by shadows, whose EEVEE material passes
   ``Y(map) / peak`` through the same image (and image user: frame mapping) the light tree plays. Its Cycles
   output is a plain Transparent BSDF, so Cycles renders exactly as without it;
-* shadow linking: every twin ignores the other lights' shells (EEVEE honours blocker collections; measured).
+* shadow linking: every twin ignores the other lights' shells (EEVEE honours blocker collections; measured);
+* shadow detail from the view: EEVEE redraws a transparent caster's shadow pages every sample, so the twin's
+  shadow map costs samples x pages. Its resolution limit (:func:`resolution_limit`) lets a shadow texel cover up
+  to ``TWIN_TEXEL_PIXELS`` render pixels where the camera sees the light land, from the scene camera and
+  resolution (EEVEE's own choice is 0.5-1 pixel); the panel says when they changed since.
 
 Both objects are parented to every object using the light, so they turn and dance with it, and live in the
 light's EEVEE collection under "LDRM Helpers", like the spots. ``operators/eevee.py`` owns the common part
@@ -28,7 +32,8 @@ from .. import compat
 from ..ldrm_addon.cubemap import CubeLayout
 from ..ldrm_addon.errors import BakeIOError
 from ..ldrm_addon.imageio import read_image
-from ..ldrm_addon.shell import LUMA, ShellLevels, shell_levels, shell_mesh
+from ..ldrm_addon.shell import (LUMA, ShellLevels, film_pixel_radius, shell_levels, shell_mesh,
+                                 twin_resolution_limit)
 from ..node_groups import projection
 
 SHELL_TAG = "ldrm_eevee_shell"   # on managed twin / shell objects and their data: "twin" or "shell"
@@ -41,6 +46,12 @@ SHELL_MIN_RADII = 1.2
 SHELL_MIN = 0.05
 SHELL_MAX = 1.0
 CORNER = 3.0 ** 0.5  # a cube corner is this far out per unit half-size
+TWIN_LIMIT = "ldrm_resolution_limit"  # on twin light data: the shadow resolution limit the view asks for (0: none)
+VIEW_KEY = "ldrm_view_key"            # on twin light data: the camera, resolution and light positions it came from
+VIEW_SPACING_DEG = 10.0  # rays from the light to find where it lands in view (410 a position)
+# EEVEE's coarsest shadow level is a 128-texel cube face (texel diagonal 2 sqrt 2 / 128 at 1 m): a larger limit
+# changes nothing (measured: 0.02 and 0.04 cost the same).
+LIMIT_MAX = 2.0 * 2.0 ** 0.5 / 128
 
 
 def _nearest_surface(scene, users) -> float:
@@ -59,18 +70,134 @@ def _nearest_surface(scene, users) -> float:
     for u in users:
         origin = u.matrix_world.translation.copy()
         for d in rays:
-            o, travelled = origin, 0.0
-            for _ in range(8):  # step past skipped objects
-                hit, loc, _, _, obj, _ = scene.ray_cast(depsgraph, o, d, distance=SHELL_MAX * CORNER * 2)
-                if not hit:
-                    break
-                travelled += (loc - o).length
-                obj = getattr(obj, "original", obj)
-                if obj not in skip and not obj.hide_render and SHELL_TAG not in obj:
-                    best = min(best, travelled)
-                    break
-                o = loc + d * 1e-4
+            p = _first_surface(scene, depsgraph, origin, d, skip, distance=SHELL_MAX * CORNER * 2)
+            if p is not None:
+                best = min(best, (p - origin).length)
     return best
+
+
+def _first_surface(scene, depsgraph, origin, direction, skip, distance=1e4):
+    """The first rendered surface along a ray, stepping past ``skip`` and the managed helpers; None if none."""
+    o, left = origin, distance
+    for _ in range(8):
+        hit, loc, _, _, obj, _ = scene.ray_cast(depsgraph, o, direction, distance=left)
+        if not hit:
+            return None
+        obj = getattr(obj, "original", obj)
+        if obj not in skip and not obj.hide_render and SHELL_TAG not in obj:
+            return loc
+        left -= (loc - o).length
+        o = loc + direction * 1e-4
+    return None
+
+
+def _camera_pixel(scene):
+    """(pixel radius, perspective) of the scene camera at its render resolution, or None (no camera, or one
+    EEVEE cannot render: panoramic)."""
+    cam = scene.camera
+    if cam is None or cam.type != "CAMERA" or cam.data.type == "PANO":
+        return None
+    r = scene.render
+    rx, ry = r.resolution_x * r.resolution_percentage / 100.0, r.resolution_y * r.resolution_percentage / 100.0
+    frame = cam.data.view_frame(scene=scene)
+    xs, ys = [v.x for v in frame], [v.y for v in frame]
+    persp = cam.data.type != "ORTHO"
+    depth = -frame[0].z if persp else 1.0
+    return film_pixel_radius((max(xs) - min(xs)) / depth, (max(ys) - min(ys)) / depth, rx, ry), persp
+
+
+def resolution_limit(scene, users, frames: int = 3) -> float:
+    """The twin's shadow resolution limit (absolute: a texel's diagonal at 1 m) for a texel no wider than
+    ``TWIN_TEXEL_PIXELS`` render pixels wherever the camera sees this light land, over ``frames`` frames of the
+    range (first, middle, last: the camera and the light may move); 0.0 (EEVEE's own choice) if the camera sees
+    none of it. Rays on a Fibonacci sphere from every object using the light find the lit surfaces; a surface
+    counts if it is inside the camera's view and nothing stands between it and the camera."""
+    import mathutils
+    from bpy_extras.object_utils import world_to_camera_view
+
+    from ..ldrm_addon.cluster import fibonacci_directions
+
+    if _camera_pixel(scene) is None or not users:
+        return 0.0
+    n = int(np.ceil(4.0 * np.pi / np.radians(VIEW_SPACING_DEG) ** 2))
+    dirs = [mathutils.Vector(d) for d in fibonacci_directions(n)]
+    skip = set()
+    for u in users:
+        skip.add(u)
+        skip.update(u.children_recursive)
+    sample = sorted({int(round(f)) for f in np.linspace(scene.frame_start, scene.frame_end, max(1, frames))})
+    current = scene.frame_current
+    depth, dist, limits = [], [], []
+    try:
+        for f in sample:
+            if len(sample) > 1:
+                scene.frame_set(f)
+            pixel, persp = _camera_pixel(scene)
+            depsgraph = bpy.context.evaluated_depsgraph_get()
+            cam = scene.camera
+            cw = cam.matrix_world.normalized()
+            eye, back = cw.translation, cw.to_3x3() @ mathutils.Vector((0.0, 0.0, 1.0))
+            to_cam = cw.inverted()
+            near, far = cam.data.clip_start, cam.data.clip_end
+            for u in users:
+                origin = u.matrix_world.translation.copy()
+                to_light = u.matrix_world.normalized().inverted()
+                for d in dirs:
+                    p = _first_surface(scene, depsgraph, origin, d, skip)
+                    if p is None:
+                        continue
+                    v = world_to_camera_view(scene, cam, p)
+                    if not (0.0 <= v.x <= 1.0 and 0.0 <= v.y <= 1.0 and near < v.z < far):
+                        continue
+                    # seen by the camera: nothing between (perspective: towards the eye; orthographic: along
+                    # the view axis)
+                    ray = (eye - p) if persp else back * v.z
+                    seen = _first_surface(scene, depsgraph, p + ray.normalized() * 1e-3, ray.normalized(), set(),
+                                          distance=max(ray.length - 2e-3, 0.0))
+                    if seen is not None:
+                        continue
+                    lp = to_light @ p
+                    depth.append(-(to_cam @ p).z)
+                    dist.append(max(abs(lp.x), abs(lp.y), abs(lp.z)))
+            limits.append(twin_resolution_limit(depth, dist, pixel, persp))
+            depth, dist = [], []
+    finally:
+        if len(sample) > 1:
+            scene.frame_set(current)
+    found = [x for x in limits if x > 0.0]
+    return float(min(min(found), LIMIT_MAX)) if found else 0.0
+
+
+def view_key(scene, users) -> str:
+    """What :func:`resolution_limit` depends on, as text: the camera, the render resolution and range, and
+    where the light's users are (animated objects by their animation, not the current frame's place)."""
+    r, cam = scene.render, scene.camera
+    parts = [r.resolution_x, r.resolution_y, r.resolution_percentage, r.pixel_aspect_x, r.pixel_aspect_y,
+             scene.frame_start, scene.frame_end]
+
+    def place(ob):
+        if ob.animation_data is not None and ob.animation_data.action is not None:
+            return ob.animation_data.action.name
+        return [round(v, 4) for row in ob.matrix_world for v in row]
+
+    if cam is not None and cam.type == "CAMERA":
+        c = cam.data
+        parts += [cam.name, c.type, round(c.lens, 4), round(c.ortho_scale, 4), round(c.sensor_width, 4),
+                  round(c.sensor_height, 4), c.sensor_fit, round(c.shift_x, 4), round(c.shift_y, 4),
+                  round(c.clip_start, 5), round(c.clip_end, 3), place(cam)]
+    parts += [place(u) for u in users]
+    return repr(parts)
+
+
+def view_changed(light, scene) -> bool:
+    """True when the camera, resolution or the light's place changed since its twin's shadow detail was set."""
+    from .eevee import _users
+
+    coll = light.ldrm.eevee_collection
+    twins = [o.data for o in managed(coll) if o.type == "LIGHT"]
+    if not twins or VIEW_KEY not in twins[0]:
+        return False
+    return twins[0][VIEW_KEY] != view_key(scene, _users(light))
 
 
 def half_size(light, scene=None, users=()) -> float:
@@ -170,6 +297,8 @@ def build(light, scene, coll, users: list, frames: list[int], rgb: np.ndarray, l
     twin = bpy.data.lights.new(f"LDRM EEVEE {light.name}", "POINT")
     twin[SHELL_TAG] = "twin"
     twin.energy, twin.color = float(e[0]), tuple(c[0])
+    twin[TWIN_LIMIT] = resolution_limit(scene, users)
+    twin[VIEW_KEY] = view_key(scene, users)
     copy_settings(twin)
     tree = compat.ensure_light_tree(twin)  # strength 0 in the node tree: Cycles adds nothing for the twin
     emit = next((n for n in tree.nodes if n.bl_idname == "ShaderNodeEmission"), None) or tree.nodes.new(
@@ -204,6 +333,11 @@ def sync_twin(twin, light) -> None:
     twin.use_shadow = True
     twin.use_shadow_jitter = True
     twin.shadow_jitter_overblur = 0.0
+    limit = float(twin.get(TWIN_LIMIT, 0.0))  # from the view (resolution_limit); the light's own if coarser
+    own = light.shadow_maximum_resolution if light.use_absolute_resolution else 0.0
+    if limit > own:
+        twin.use_absolute_resolution = True
+        twin.shadow_maximum_resolution = limit
 
 
 def managed(coll) -> list:

@@ -126,8 +126,14 @@ def test_cycles_renders_the_same_with_the_shell(ldrm, tmp_path):
     np.testing.assert_array_equal(with_, without)
 
 
+def _twin_data():
+    return next(la for la in bpy.data.lights if la.get("ldrm_eevee_shell") == "twin")
+
+
 def test_eevee_wall_pattern_matches_cycles(ldrm, tmp_path):
     corr, ratio, spread = wall_pattern(tmp_path, "SHELL", samples=FIDELITY_SAMPLES)
+    twin = _twin_data()  # the fidelity holds at the default shadow detail from the view
+    assert twin.use_absolute_resolution and twin.shadow_maximum_resolution > 0.001
     assert spread > 0.1  # there is a pattern to match
     assert corr >= MIN_WALL_CORRELATION
     assert ratio == pytest.approx(1.0, abs=MEAN_RATIO_TOL)
@@ -165,3 +171,43 @@ def test_the_panel_names_the_method_and_shows_spots_only_for_the_cluster(ldrm, t
     ldrm.operators.eevee.enable(obj, scene)
     props, labels = _draw(panel, obj.data, scene)
     assert "eevee_spots" in props and "8 spots in EEVEE" in labels
+
+
+def test_twin_shadow_detail_follows_the_camera_and_resolution(ldrm, tmp_path):
+    """The twin's shadow texel may cover TWIN_TEXEL_PIXELS render pixels where the camera sees the light: the
+    limit scales with the pixel (twice the resolution, half the limit), the panel says when the view changed,
+    no camera means EEVEE's own choice, and a light's own coarser absolute limit wins."""
+    shell = ldrm.operators.eevee_shell
+    scene, obj = _room(tmp_path)
+    scene.render.resolution_x = scene.render.resolution_y = 480  # fine pixels: the limit stays under its cap
+    assert bpy.ops.ldrm.bake() == {"FINISHED"}
+    assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
+    twin = _twin_data()
+    first = twin.shadow_maximum_resolution
+    print(f"twin limit at 480 px: {first:.5f}")
+    assert twin.use_absolute_resolution and 0.0 < first < shell.LIMIT_MAX / 2
+    # an independent bound: the limit is TWIN_TEXEL_PIXELS pixels at some lit point the camera sees, so it is
+    # at least the pixel's angle times (nearest camera depth / farthest light distance) in this 6 x 6 x 3 room
+    pixel, persp = shell._camera_pixel(scene)
+    assert persp and first >= ldrm.ldrm_addon.shell.TWIN_TEXEL_PIXELS * pixel * 0.1 / 3.0 - 1e-12
+    assert not shell.view_changed(obj.data, scene)
+
+    from test_flame_autosize import _draw
+
+    scene.render.resolution_percentage = 200
+    assert shell.view_changed(obj.data, scene)
+    assert "Camera, resolution or light moved" in _draw(ldrm.ui.DATA_PT_ldrm_eevee, obj.data, scene)[1]
+    assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
+    twin = _twin_data()
+    assert twin.shadow_maximum_resolution == pytest.approx(first / 2, rel=1e-6)
+    assert not shell.view_changed(obj.data, scene)
+
+    obj.data.use_absolute_resolution, obj.data.shadow_maximum_resolution = True, 0.02
+    assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
+    assert _twin_data().shadow_maximum_resolution == pytest.approx(0.02)
+
+    obj.data.use_absolute_resolution, obj.data.shadow_maximum_resolution = False, 0.001
+    scene.camera = None
+    assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
+    twin = _twin_data()
+    assert not twin.use_absolute_resolution and twin.shadow_maximum_resolution == pytest.approx(0.001)

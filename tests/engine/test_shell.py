@@ -6,7 +6,8 @@ import pytest
 
 from ldrm_addon.cubemap import FACE_NAMES, CubeLayout
 from ldrm_addon.errors import ParameterError
-from ldrm_addon.shell import BLACK, LUMA, shell_levels, shell_mesh, transmission
+from ldrm_addon.shell import (BLACK, LUMA, TWIN_TEXEL_PIXELS, film_pixel_radius, shell_levels, shell_mesh,
+                              transmission, twin_resolution_limit)
 
 # Interpolating the corner UVs is the rasteriser's job; on a plane face it reproduces the lookup up to rounding.
 UV_TOL = 1e-12
@@ -77,3 +78,49 @@ def test_bad_maps_are_refused(bad, msg):
 def test_a_wrong_shape_says_what_it_expected():
     with pytest.raises(ParameterError, match=r"\(frames, 12, 18, 3\+\)"):
         shell_levels(np.ones((12, 18, 3)), CubeLayout(4, 1))
+
+
+# ----- the twin's shadow detail from the view ------------------------------------------------------------------
+
+def test_film_pixel_radius_is_a_pixels_diagonal():
+    # a 2 x 1.5 frame at unit depth over 200 x 150 pixels: 0.01 x 0.01 per pixel
+    assert film_pixel_radius(2.0, 1.5, 200, 150) == pytest.approx(0.01 * 2 ** 0.5, rel=1e-12)
+    # non-square pixels: each axis its own size
+    assert film_pixel_radius(2.0, 2.0, 100, 400) == pytest.approx(np.hypot(0.02, 0.005), rel=1e-12)
+
+
+@pytest.mark.parametrize("args", [(0.0, 1.0, 10, 10), (1.0, float("nan"), 10, 10), (1.0, 1.0, -5, 10),
+                                  (1.0, 1.0, 10, float("inf"))])
+def test_film_pixel_radius_refuses_bad_input(args):
+    with pytest.raises(ParameterError, match="positive number"):
+        film_pixel_radius(*args)
+
+
+def test_twin_limit_is_the_finest_pixel_the_light_lands_on():
+    z = np.array([3.0, 1.0, 6.0])        # camera depths of three lit points
+    d = np.array([1.5, 2.0, 1.0])        # their cube-face distances from the light
+    px = 0.004
+    # footprints on the light's unit plane px * z / d = 0.008, 0.002, 0.024: the finest sets the limit
+    assert twin_resolution_limit(z, d, px) == pytest.approx(TWIN_TEXEL_PIXELS * 0.002, rel=1e-12)
+    assert twin_resolution_limit(z, d, px, pixels=1.0) == pytest.approx(0.002, rel=1e-12)
+    assert twin_resolution_limit(z, d, px / 2) == pytest.approx(twin_resolution_limit(z, d, px) / 2, rel=1e-12)
+    # orthographic: a pixel is px metres wide at every depth
+    assert twin_resolution_limit(z, d, px, perspective=False) == pytest.approx(TWIN_TEXEL_PIXELS * px / 2.0)
+
+
+def test_twin_limit_without_usable_samples_is_no_limit():
+    assert twin_resolution_limit([], [], 0.01) == 0.0
+    # behind the camera, at the light itself, or not finite: ignored, never a nan or an infinite limit
+    lim = twin_resolution_limit([-1.0, 2.0, np.nan, 4.0], [1.0, 0.0, 1.0, 2.0], 0.01)
+    assert lim == pytest.approx(TWIN_TEXEL_PIXELS * 0.01 * 4.0 / 2.0)
+    assert twin_resolution_limit([-1.0, np.inf], [1.0, 1.0], 0.01) == 0.0
+
+
+@pytest.mark.parametrize("kwargs, msg", [(dict(camera_depth=[1.0, 2.0], light_distance=[1.0]), "pair up"),
+                                         (dict(pixel_radius=0.0), "pixel radius"),
+                                         (dict(pixel_radius=float("nan")), "pixel radius"),
+                                         (dict(pixels=-1.0), "pixels")])
+def test_twin_limit_refuses_bad_input(kwargs, msg):
+    args = dict(camera_depth=[1.0], light_distance=[1.0], pixel_radius=0.01) | kwargs
+    with pytest.raises(ParameterError, match=msg):
+        twin_resolution_limit(**args)
