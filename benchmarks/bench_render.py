@@ -43,7 +43,7 @@ import numpy as np  # noqa: E402
 
 LUMA = np.array([0.2126, 0.7152, 0.0722])
 EEVEE = ["BLENDER_EEVEE"]  # this Blender's EEVEE engine id, set in main() from the extension's compat module
-RES = (160, 120)
+RES = [160, 120]  # the cost section's render size (--res)
 
 
 # ----- scene ---------------------------------------------------------------------------------------------------
@@ -253,12 +253,12 @@ def section_cost(args, tmp):
             eev[n] = paired_ratios(scene, vs, enames, max(2, args.rounds - 1))
             print(f"  {n} light(s): EEVEE plain {eev[n]['plain_s']:.2f} s CPU", flush=True)
     if cyc:
-        print(f"\nCycles render CPU time / plain point lights (160 x 120, 32 samples, 4 bounces, light radius "
-              f"{r} m); 'spots N' = LDRM light with a map of 64 and an EEVEE cluster of N spots")
+        print(f"\nCycles render CPU time / plain point lights ({RES[0]} x {RES[1]}, 32 samples, 4 bounces, "
+              f"light radius {r} m); 'spots N' = LDRM light with a map of 64 and an EEVEE cluster of N spots")
         _table(cyc, counts)
     if eev:
-        print(f"\nEEVEE render CPU time / plain point lights (160 x 120, {args.eevee_samples} samples, light radius "
-              f"{r} m); 'shell' = the default shadow shell, 'spots N' = a cluster of N spots")
+        print(f"\nEEVEE render CPU time / plain point lights ({RES[0]} x {RES[1]}, {args.eevee_samples} samples, "
+              f"light radius {r} m); 'shell' = the default shadow shell, 'spots N' = a cluster of N spots")
         _table(eev, counts)
     return cyc or None, eev or None
 
@@ -512,7 +512,15 @@ def main(argv=None):
     ap.add_argument("--eevee-samples", type=int, default=16, help="EEVEE render samples of the cost section")
     ap.add_argument("--spots", default="", help="spot-cluster sizes of the cost section, e.g. 128 (default "
                                                   "64,128,256; 128 with --quick)")
+    ap.add_argument("--res", default="160x120", help="render resolution of the cost section, WxH (the EEVEE "
+                                                      "twin's shadow detail follows it)")
     args = ap.parse_args(argv)
+    try:
+        w, h = (int(v) for v in args.res.lower().split("x"))
+        assert 1 <= w <= 8192 and 1 <= h <= 8192
+    except (ValueError, AssertionError):
+        ap.error(f"--res must be WIDTHxHEIGHT in pixels, e.g. 320x240; got {args.res!r}")
+    RES[:] = [w, h]
     install_extension()
     EEVEE[0] = importlib.import_module(MODULE + ".compat").EEVEE  # BLENDER_EEVEE_NEXT on 4.5
     only = set(args.only.split(","))
