@@ -1,8 +1,8 @@
 """Operators: thin translators from Blender data to the engine and back."""
 
-from . import attach, bake, batch, eevee, flame, flame_properties, jitter, paper_settings, presets, status
+from . import attach, bake, batch, eevee, eevee_watch, flame, flame_properties, jitter, paper_settings, presets, status
 
-_modules = (jitter, attach, bake, eevee, paper_settings, batch, flame_properties, flame, status, presets)
+_modules = (jitter, attach, bake, eevee, eevee_watch, paper_settings, batch, flame_properties, flame, status, presets)
 
 
 def register():

@@ -49,6 +49,7 @@ FACTORS = ("diffuse_factor", "specular_factor", "transmission_factor", "volume_f
 COPIED = ("shadow_soft_size", "use_shadow", "use_soft_falloff", "use_shadow_jitter", "shadow_jitter_overblur",
           "shadow_filter_radius", "shadow_maximum_resolution", "use_absolute_resolution",
           "shadow_buffer_clip_start", "exposure", "normalize", "use_temperature", "temperature")
+SETTINGS_KEY = "ldrm_settings_key"  # on spot and twin data: the point light's COPIED values they were given
 SPOT_TAG = "ldrm_eevee_spot"  # custom property on managed spot objects and data: the spot index
 ACTION_PREFIX = "LDRM EEVEE"
 
@@ -136,11 +137,12 @@ def sync_spot_settings(light, datas=None) -> int:
     """Copy the point light's shadow and colour-handling settings to its spots (no re-fit needed); a spot that
     :func:`shadowed_directions` found nothing to shadow for stays shadowless."""
     if datas is None:
-        datas = {o.data for o in cluster_spots(light)} | {o.data for o in eevee_shell.managed(
-            light.ldrm.eevee_collection) if o.type == "LIGHT"}
+        datas = helper_datas(light)
+    key = settings_key(light)
     for d in datas:
         for name in COPIED:
             setattr(d, name, getattr(light, name))
+        d[SETTINGS_KEY] = key
         d.use_shadow = light.use_shadow and bool(d.get(NEEDS_SHADOW, True))
         for name, v in zip(FACTORS, light.ldrm.eevee_saved_factors):
             setattr(d, name, v)
@@ -390,6 +392,23 @@ def is_stale(light) -> bool:
                                                             for c in range(3)] + [False]
     return any(abs(a - b) > 1e-6 * max(1.0, abs(a))
                for a, b, anim in zip(now, s.eevee_solved, animated) if not anim)
+
+
+def settings_key(light) -> str:
+    """The point light's settings its EEVEE helpers copy (``COPIED``), as text."""
+    return repr([getattr(light, name) for name in COPIED])
+
+
+def helper_datas(light) -> set:
+    """The light data of ``light``'s spots and twins."""
+    return {o.data for o in cluster_spots(light)} | {
+        o.data for o in eevee_shell.managed(light.ldrm.eevee_collection) if o.type == "LIGHT"}
+
+
+def settings_changed(light) -> bool:
+    """True when a setting the helpers copy (radius, shadow, resolution, ...) changed since they copied it."""
+    key = settings_key(light)
+    return any(d.get(SETTINGS_KEY) != key for d in helper_datas(light))
 
 
 def on_ldrm_toggled(light) -> None:

@@ -14,7 +14,7 @@
 * shadow detail from the view: EEVEE redraws a transparent caster's shadow pages every sample, so the twin's
   shadow map costs samples x pages. Its resolution limit (:func:`resolution_limit`) lets a shadow texel cover up
   to ``TWIN_TEXEL_PIXELS`` render pixels where the camera sees the light land, from the scene camera and
-  resolution (EEVEE's own choice is 0.5-1 pixel); the panel says when they changed since.
+  resolution (EEVEE's own choice is 0.5-1 pixel), refreshed by operators/eevee_watch.py when they change.
 
 Both objects are parented to every object using the light, so they turn and dance with it, and live in the
 light's EEVEE collection under "LDRM Helpers", like the spots. ``operators/eevee.py`` owns the common part
@@ -338,6 +338,29 @@ def sync_twin(twin, light) -> None:
     if limit > own:
         twin.use_absolute_resolution = True
         twin.shadow_maximum_resolution = limit
+    else:  # the light's own (again, when a refresh finds a finer view than before)
+        twin.use_absolute_resolution = light.use_absolute_resolution
+        twin.shadow_maximum_resolution = light.shadow_maximum_resolution
+
+
+def refresh_view(light, scene) -> bool:
+    """Give ``light``'s twins the shadow detail of the current view (:func:`resolution_limit`) if the camera,
+    resolution, range or the light's place changed since it was set; True if it did. Only the twins' data
+    change (no objects), so this is cheap enough to run before every render (operators/eevee_watch.py)."""
+    from .eevee import _users
+
+    twins = {o.data for o in managed(light.ldrm.eevee_collection) if o.type == "LIGHT"}
+    users = _users(light)
+    if not twins or not users:
+        return False
+    key = view_key(scene, users)
+    if all(t.get(VIEW_KEY) == key for t in twins):
+        return False
+    limit = resolution_limit(scene, users)
+    for t in twins:
+        t[TWIN_LIMIT], t[VIEW_KEY] = limit, key
+        sync_twin(t, light)
+    return True
 
 
 def managed(coll) -> list:

@@ -211,3 +211,68 @@ def test_twin_shadow_detail_follows_the_camera_and_resolution(ldrm, tmp_path):
     assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
     twin = _twin_data()
     assert not twin.use_absolute_resolution and twin.shadow_maximum_resolution == pytest.approx(0.001)
+
+
+def test_eevee_follows_what_the_artist_changes_by_the_next_render(ldrm, tmp_path):
+    """No Update button (operators/eevee_watch.py): before a render without a window, whatever went stale is
+    brought back: the view's shadow detail, the energy (a re-fit), the radius (the shell's size follows it) and a
+    copied shadow setting; once current, a render changes nothing."""
+    watch, shell = ldrm.operators.eevee_watch, ldrm.operators.eevee_shell
+    scene, obj = _room(tmp_path)
+    light = obj.data
+    scene.render.resolution_x = scene.render.resolution_y = 480  # fine pixels: the limit stays under its cap
+    assert bpy.ops.ldrm.bake() == {"FINISHED"}
+    assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
+    first = _twin_data().shadow_maximum_resolution
+    assert 0.0 < first < shell.LIMIT_MAX / 2
+    assert watch.update_scene(scene) == []
+
+    scene.render.engine = "BLENDER_WORKBENCH"  # the handler runs before any engine's render; this one is quick
+    scene.render.resolution_percentage = 50
+    bpy.ops.render.render()
+    assert _twin_data().shadow_maximum_resolution == pytest.approx(2 * first, rel=1e-6)
+    assert not shell.view_changed(light, scene)
+
+    scene.frame_set(1)
+    power = _twin_data().energy
+    light.energy *= 2.0
+    assert ldrm.operators.eevee.is_stale(light)
+    bpy.ops.render.render()
+    assert not ldrm.operators.eevee.is_stale(light)
+    scene.frame_set(1)
+    assert _twin_data().energy == pytest.approx(2 * power, rel=KEY_TOL)
+
+    light.shadow_soft_size = 0.04
+    bpy.ops.render.render()
+    twin, box = _twin_data(), _managed(obj)["shell"]
+    assert twin.shadow_soft_size == pytest.approx(0.04)
+    half = max(abs(v.co.x) for v in box.data.vertices)
+    assert half == pytest.approx(shell.half_size(light, scene, [obj]), rel=1e-6)
+
+    light.shadow_filter_radius = 2.5
+    assert watch.update_scene(scene) == [(light.name, "settings")]
+    assert _twin_data().shadow_filter_radius == pytest.approx(2.5)
+    assert watch.update_scene(scene) == []
+    assert len(_managed(obj)) == 2 and len(light.ldrm.eevee_collection.objects) == 2  # nothing piled up
+
+
+def test_the_interface_timer_refreshes_once_the_changes_stop(ldrm, tmp_path):
+    """The timer body that the interface's depsgraph handler schedules (here called directly: without a window
+    loop no timer runs): it waits while changes keep coming, then updates every window's scene."""
+    import time
+
+    watch, shell = ldrm.operators.eevee_watch, ldrm.operators.eevee_shell
+    scene, obj = _room(tmp_path)
+    scene.render.resolution_x = scene.render.resolution_y = 480
+    assert bpy.ops.ldrm.bake() == {"FINISHED"}
+    assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
+    first = _twin_data().shadow_maximum_resolution
+    scene.render.resolution_percentage = 50
+    watch._last_change = time.monotonic()
+    wait = watch._tick()
+    assert wait is not None and 0.0 < wait <= watch.QUIET_S  # still changing: come back later
+    assert shell.view_changed(obj.data, scene)
+    watch._last_change = time.monotonic() - 2 * watch.QUIET_S
+    assert watch._tick() is None  # done, and unregistered
+    assert not shell.view_changed(obj.data, scene)
+    assert _twin_data().shadow_maximum_resolution == pytest.approx(2 * first, rel=1e-6)

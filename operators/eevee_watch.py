@@ -1,0 +1,148 @@
+"""Keep every light's EEVEE helpers current without a button (the brief: state never goes stale).
+
+What the helpers copy from the point light goes stale when the artist changes something Blender owns, where the
+add-on has no property update to hook: the light's energy or colour, its radius or shadow settings, the EEVEE
+method or spot count, and (for the shadow shell's twin) the camera, the render resolution and range, or where
+the light stands. :func:`update_scene` finds what changed and does the least that brings EEVEE back in line:
+
+* energy, colour or strength (``eevee.is_stale``), the method or spot count, or, for the shell, a copied setting
+  (the shell's size follows the radius): a re-fit (``eevee.refresh``, what *Update EEVEE* does);
+* another copied setting (``eevee.settings_changed``): the spots and twins copy it again;
+* the view (``eevee_shell.view_changed``): the twins get the new view's shadow detail (``refresh_view``).
+
+When it runs:
+
+* in the interface, ``depsgraph_update_post`` notes that something changed and a timer runs
+  :func:`update_scene` once nothing has changed for ``QUIET_S`` (a camera drag refreshes once, at the end). Data
+  may not change inside the depsgraph callback itself, and a timer runs on the main thread;
+* before every render when Blender runs without a window (command line, render farm, the ``bpy`` module), in
+  ``render_pre``: there timers never run, and the render runs on the main thread, so changing data before it is
+  safe. In the interface ``render_pre`` runs on the render job's thread, where changing data is not; the timer
+  has done the work by then.
+"""
+
+from __future__ import annotations
+
+import time
+
+import bpy
+from bpy.app.handlers import persistent
+
+from ..ldrm_addon.errors import LdrmError
+from . import eevee, eevee_shell
+
+QUIET_S = 0.3  # seconds without a change before the interface refreshes (one refresh per drag, not per step)
+
+_last_change = 0.0
+
+
+def _built_method(light) -> str | None:
+    if eevee_shell.managed(light.ldrm.eevee_collection):
+        return "SHELL"
+    return "SPOTS" if eevee.cluster_spots(light) else None
+
+
+def needs_refit(light) -> bool:
+    """True when ``light``'s helpers must be rebuilt, not only re-synced: its power or method changed, the spot
+    count, an object started or stopped using the light (a linked duplicate), or, for the shell, the radius or
+    shadow clip start (its size follows them)."""
+    s = light.ldrm
+    built = _built_method(light)
+    if eevee.is_stale(light) or built != eevee.method_of(light):
+        return True
+    users = len(eevee._users(light))
+    if built == "SPOTS":
+        return len(eevee.cluster_spots(light)) != users * s.eevee_spots
+    helpers = eevee_shell.managed(s.eevee_collection)
+    # the shell's size follows the radius and the shadow clip start (eevee_shell.half_size), which the twin copies
+    sized = {(o.data.shadow_soft_size, o.data.shadow_buffer_clip_start) for o in helpers if o.type == "LIGHT"}
+    return len(helpers) != 2 * users or sized != {(light.shadow_soft_size, light.shadow_buffer_clip_start)}
+
+
+def update_scene(scene) -> list[tuple[str, str]]:
+    """Bring the EEVEE helpers of every enabled LDRM light in ``scene`` up to date; returns (light name, what was
+    done) for each light that needed something: "refit", "settings", "view", or "failed: <why>" (a light whose
+    map cannot be read keeps its helpers; the others are still updated)."""
+    done, seen = [], set()
+    for obj in scene.objects:
+        light = obj.data if obj.type == "LIGHT" else None
+        if light is None or light in seen or light.type != "POINT":
+            continue
+        seen.add(light)
+        s = light.ldrm
+        if not (s.enabled and s.eevee_active):
+            continue
+        try:
+            if needs_refit(light):
+                if eevee.refresh(light, scene):
+                    done.append((light.name, "refit"))
+            elif eevee.settings_changed(light):
+                eevee.sync_spot_settings(light)
+                done.append((light.name, "settings"))
+            elif eevee_shell.refresh_view(light, scene):
+                done.append((light.name, "view"))
+        except LdrmError as exc:  # e.g. a map file deleted since: the panel's Update button reports it too
+            done.append((light.name, f"failed: {exc}"))
+    return done
+
+
+def _update_logged(scene) -> None:
+    for name, what in update_scene(scene):
+        if what.startswith("failed"):
+            print(f"LDRM: EEVEE for {name} could not be updated ({what[8:]})")
+
+
+def _tick():
+    """Timer: refresh once the interface has been quiet for QUIET_S."""
+    wait = QUIET_S - (time.monotonic() - _last_change)
+    if wait > 0.0:
+        return wait
+    wm = bpy.context.window_manager
+    for win in (wm.windows if wm is not None else []):
+        with bpy.context.temp_override(window=win):  # the window gives the scene and view layer
+            _update_logged(win.scene)
+    return None
+
+
+@persistent
+def _on_depsgraph_update(scene, depsgraph=None):
+    global _last_change
+    if bpy.app.background or not any(la.ldrm.eevee_active for la in bpy.data.lights):
+        return
+    _last_change = time.monotonic()
+    if not bpy.app.timers.is_registered(_tick):
+        bpy.app.timers.register(_tick, first_interval=QUIET_S)
+
+
+@persistent
+def _on_render_pre(scene, depsgraph=None):
+    if bpy.app.background:
+        _update_logged(scene)
+
+
+@persistent
+def _on_load_post(*_args):
+    """A file saved stale (by hand, or by an older LDRM) is brought up to date in the interface too."""
+    _on_depsgraph_update(None)
+
+
+_HANDLERS = (("depsgraph_update_post", _on_depsgraph_update), ("render_pre", _on_render_pre),
+             ("load_post", _on_load_post))
+
+
+def register():
+    for name, fn in _HANDLERS:
+        handlers = getattr(bpy.app.handlers, name)
+        for h in [h for h in handlers if getattr(h, "__name__", "") == fn.__name__ and
+                  getattr(h, "__module__", "") == fn.__module__]:
+            handlers.remove(h)  # a reload must not leave the old copy behind
+        handlers.append(fn)
+
+
+def unregister():
+    if bpy.app.timers.is_registered(_tick):
+        bpy.app.timers.unregister(_tick)
+    for name, fn in _HANDLERS:
+        handlers = getattr(bpy.app.handlers, name)
+        if fn in handlers:
+            handlers.remove(fn)
