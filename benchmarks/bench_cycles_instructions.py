@@ -13,8 +13,9 @@ under valgrind; ``--jobs`` run side by side (instruction counts do not depend on
 
 Variants: plain point lights; ``noise`` the procedural Noise 4D light tree; ``ldrm`` LDRM lights with a 64-texel
 map; ``image`` the LDRM light tree with a constant UV (the image read and tree alone); ``shell`` LDRM lights with
-the EEVEE Shadow Shell set up; ``shell-unlinked`` the same without the twins' shadow links; ``shell-hidden``
-the same with the shells hidden (twins and links left).
+the EEVEE Shadow Shell set up (since the sixth session of issue 13 the helpers render only in EEVEE,
+operators/eevee_watch.py, so this measures what a Cycles render of such a file costs now: the same as ``ldrm``;
+the helpers' own cost, 0.25 of a plain render when Cycles rendered them, is in docs/paper_parameters.md).
 """
 
 import argparse
@@ -25,7 +26,7 @@ import sys
 import tempfile
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-VARIANTS = ("plain", "noise", "ldrm", "image", "shell", "shell-unlinked", "shell-hidden")
+VARIANTS = ("plain", "noise", "ldrm", "image", "shell")
 
 
 def child(variant: str, renders: int, samples: int) -> None:
@@ -64,11 +65,6 @@ def child(variant: str, renders: int, samples: int) -> None:
             for link in [lk for lk in group.links if lk.to_node.name == "LDRM Map"]:
                 group.links.remove(link)
             group.nodes["LDRM Map"].inputs["Vector"].default_value = (0.3, 0.3, 0.0)
-        for ob in bpy.data.objects:
-            if variant == "shell-unlinked" and ob.type == "LIGHT":
-                ob.light_linking.blocker_collection = None
-            if variant == "shell-hidden" and ob.name.startswith("LDRM Shell"):
-                ob.hide_render = True
     for _ in range(renders):
         bpy.ops.render.render()
     br.exit_process(0)

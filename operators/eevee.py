@@ -419,6 +419,8 @@ def on_ldrm_toggled(light) -> None:
     if not s.eevee_active or coll is None:
         return
     coll.hide_render = coll.hide_viewport = not s.enabled
+    if "ldrm_hidden_for_engine" in coll:  # shown or hidden for the engine again by eevee_watch, from here
+        del coll["ldrm_hidden_for_engine"]
     for f, v in zip(FACTORS, s.eevee_saved_factors):
         setattr(light, f, v if not s.enabled else 0.0)
 

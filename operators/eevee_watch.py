@@ -8,7 +8,8 @@ the light stands. :func:`update_scene` finds what changed and does the least tha
 * energy, colour or strength (``eevee.is_stale``), the method or spot count, or, for the shell, a copied setting
   (the shell's size follows the radius): a re-fit (``eevee.refresh``, what *Update EEVEE* does);
 * another copied setting (``eevee.settings_changed``): the spots and twins copy it again;
-* the view (``eevee_shell.view_changed``): the twins get the new view's shadow detail (``refresh_view``).
+* the view (``eevee_shell.view_changed``): the twins get the new view's shadow detail (``refresh_view``);
+* the render engine: the helpers render only in EEVEE (:func:`show_for_engine`), so Cycles does not pay for them.
 
 When it runs:
 
@@ -28,10 +29,12 @@ import time
 import bpy
 from bpy.app.handlers import persistent
 
+from .. import compat
 from ..ldrm_addon.errors import LdrmError
 from . import eevee, eevee_shell
 
 QUIET_S = 0.3  # seconds without a change before the interface refreshes (one refresh per drag, not per step)
+ENGINE_HIDDEN = "ldrm_hidden_for_engine"  # on a helper collection: hidden from renders here (engine not EEVEE)
 
 _last_change = 0.0
 
@@ -60,9 +63,10 @@ def needs_refit(light) -> bool:
 
 
 def update_scene(scene) -> list[tuple[str, str]]:
-    """Bring the EEVEE helpers of every enabled LDRM light in ``scene`` up to date; returns (light name, what was
-    done) for each light that needed something: "refit", "settings", "view", or "failed: <why>" (a light whose
-    map cannot be read keeps its helpers; the others are still updated)."""
+    """Bring the EEVEE helpers of every enabled LDRM light in ``scene`` up to date and render them only in EEVEE;
+    returns (light name, what was done) for each thing done: "shown" / "hidden" (:func:`show_for_engine`),
+    "refit", "settings", "view", or "failed: <why>" (a light whose map cannot be read keeps its helpers; the
+    others are still updated)."""
     done, seen = [], set()
     for obj in scene.objects:
         light = obj.data if obj.type == "LIGHT" else None
@@ -83,12 +87,39 @@ def update_scene(scene) -> list[tuple[str, str]]:
                 done.append((light.name, "view"))
         except LdrmError as exc:  # e.g. a map file deleted since: the panel's Update button reports it too
             done.append((light.name, f"failed: {exc}"))
+        if show_for_engine(light, scene):  # after a re-fit, which shows the helpers (eevee.on_ldrm_toggled)
+            done.append((light.name, "shown" if scene.render.engine == compat.EEVEE else "hidden"))
     return done
 
 
+def show_for_engine(light, scene) -> bool:
+    """Render the helpers only in EEVEE. Cycles draws nothing of them but pays for them (the twins' shadow links
+    and the shells' transparent hits: a quarter of a plain render, docs/paper_parameters.md), so for any other
+    engine the helper collection is hidden from renders, and marked, so that only a collection hidden here is
+    shown again (one the artist hid stays hidden). The viewport keeps them. True if it changed anything."""
+    coll = light.ldrm.eevee_collection
+    if coll is None:
+        return False
+    if scene.render.engine != compat.EEVEE:
+        if coll.hide_render:
+            return False
+        coll.hide_render, coll[ENGINE_HIDDEN] = True, True
+        return True
+    if not coll.get(ENGINE_HIDDEN):
+        return False
+    del coll[ENGINE_HIDDEN]
+    coll.hide_render = False
+    return True
+
+
+_reported: set[tuple[str, str]] = set()
+
+
 def _update_logged(scene) -> None:
+    """:func:`update_scene`, printing each failure once (the timer may meet the same missing map many times)."""
     for name, what in update_scene(scene):
-        if what.startswith("failed"):
+        if what.startswith("failed") and (name, what) not in _reported:
+            _reported.add((name, what))
             print(f"LDRM: EEVEE for {name} could not be updated ({what[8:]})")
 
 

@@ -225,7 +225,15 @@ def test_eevee_follows_what_the_artist_changes_by_the_next_render(ldrm, tmp_path
     assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
     first = _twin_data().shadow_maximum_resolution
     assert 0.0 < first < shell.LIMIT_MAX / 2
+    coll = light.ldrm.eevee_collection
+    # rendered only in EEVEE: Cycles draws nothing of the helpers but pays for them
+    assert watch.update_scene(scene) == [(light.name, "hidden")] and coll.hide_render
     assert watch.update_scene(scene) == []
+    scene.render.engine = ldrm.compat.EEVEE
+    assert watch.update_scene(scene) == [(light.name, "shown")] and not coll.hide_render
+    coll.hide_render = True  # hidden by the artist: stays hidden
+    assert watch.update_scene(scene) == [] and coll.hide_render
+    coll.hide_render = False
 
     scene.render.engine = "BLENDER_WORKBENCH"  # the handler runs before any engine's render; this one is quick
     scene.render.resolution_percentage = 50
@@ -254,6 +262,15 @@ def test_eevee_follows_what_the_artist_changes_by_the_next_render(ldrm, tmp_path
     assert _twin_data().shadow_filter_radius == pytest.approx(2.5)
     assert watch.update_scene(scene) == []
     assert len(_managed(obj)) == 2 and len(light.ldrm.eevee_collection.objects) == 2  # nothing piled up
+
+    import shutil
+
+    shutil.rmtree(tmp_path / "bake")  # the map is gone: the helpers stay as they were, and it says why
+    light.energy *= 1.5
+    (name, what), = watch.update_scene(scene)
+    print(what)
+    assert name == light.name and what.startswith("failed: ") and "re-bake" in what
+    assert len(_managed(obj)) == 2
 
 
 def test_the_interface_timer_refreshes_once_the_changes_stop(ldrm, tmp_path):
