@@ -234,7 +234,7 @@ def _remove_spots(light) -> None:
         return
     if eevee_shell.managed(coll):
         eevee_shell.remove(coll)
-        eevee_shell.relink_shadows()
+        eevee_shell.relink_shadows(eevee=False)  # enable() or eevee_watch links again for EEVEE
     datas, actions = set(), set()
     for o in list(coll.objects):
         if SPOT_TAG in o:
@@ -296,7 +296,7 @@ def enable(obj, scene, count: int | None = None, progress=None) -> dict:
     if method == "SHELL":
         eevee_shell.build(light, scene, coll, _users(light), frames, power * levels.colour * levels.peak, layout,
                           levels, lambda d: sync_spot_settings(light, [d]))
-        eevee_shell.relink_shadows()
+        eevee_shell.relink_shadows(eevee=scene.render.engine == compat.EEVEE)
         s.eevee_solved = (light.energy, *light.color, s.strength)
         on_ldrm_toggled(light)
         return {"method": "shell", "spots": 0, "objects": len(_users(light)), "frames": len(frames),

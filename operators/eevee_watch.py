@@ -9,7 +9,9 @@ the light stands. :func:`update_scene` finds what changed and does the least tha
   (the shell's size follows the radius): a re-fit (``eevee.refresh``, what *Update EEVEE* does);
 * another copied setting (``eevee.settings_changed``): the spots and twins copy it again;
 * the view (``eevee_shell.view_changed``): the twins get the new view's shadow detail (``refresh_view``);
-* the render engine: the helpers render only in EEVEE (:func:`show_for_engine`), so Cycles does not pay for them.
+* the render engine: the helpers render only in EEVEE (:func:`show_for_engine`), so Cycles does not pay for them,
+  and in EEVEE the artist's other lights ignore the shells (``eevee_shell.relink_shadows``: a fill light or the
+  sun would cast a shell's shadow), links removed again for other engines (Cycles pays for any blocker set).
 
 When it runs:
 
@@ -89,6 +91,13 @@ def update_scene(scene) -> list[tuple[str, str]]:
             done.append((light.name, f"failed: {exc}"))
         if show_for_engine(light, scene):  # after a re-fit, which shows the helpers (eevee.on_ldrm_toggled)
             done.append((light.name, "shown" if scene.render.engine == compat.EEVEE else "hidden"))
+    if seen:
+        changed, own = eevee_shell.relink_shadows(eevee=scene.render.engine == compat.EEVEE)
+        if changed:
+            done.append(("", "shadow links"))
+        done += [(name, "failed: it has its own shadow linking (a blocker collection), so the LDRM shells shadow "
+                        "it in EEVEE; add the 'LDRM Shell' objects to that collection, set to Exclude")
+                 for name in own]
     return done
 
 

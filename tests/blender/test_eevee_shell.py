@@ -293,3 +293,44 @@ def test_the_interface_timer_refreshes_once_the_changes_stop(ldrm, tmp_path):
     assert watch._tick() is None  # done, and unregistered
     assert not shell.view_changed(obj.data, scene)
     assert _twin_data().shadow_maximum_resolution == pytest.approx(2 * first, rel=1e-6)
+
+
+# A fill light behind a torch-sized shell (30 cm half-size) cast its shadow on the floor: 10.8 % of the pixels
+# more than 5 % darker at 96 x 96 (looked at: a grainy dark patch). Ignoring the shells, what is left is grain.
+FILL_DARKER = 0.05
+FILL_DARKER_PIXELS_MAX = 0.01
+
+
+def test_other_lights_ignore_the_shells_in_eevee_only(ldrm, tmp_path):
+    watch = ldrm.operators.eevee_watch
+    scene, obj = _room(tmp_path)
+    obj.location.y, obj.data.shadow_soft_size = 0.5, 0.06
+    fill = bh.add_point_light(energy=400.0, location=(0.0, 2.0, 2.2))
+    fill.data.shadow_soft_size = 0.0
+    bh.select_only(obj)
+    assert bpy.ops.ldrm.bake() == {"FINISHED"}
+    assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
+    watch.update_scene(scene)  # Cycles: no links on the other lights (Cycles pays for any)
+    assert fill.light_linking.blocker_collection is None
+    scene.render.engine = ldrm.compat.EEVEE
+    eevee_settings(scene, samples=16)
+    assert (obj.data.name, "shown") in watch.update_scene(scene)
+    box = _managed(obj)["shell"]
+    links = fill.light_linking.blocker_collection
+    assert links is not None and list(links.objects) == [box]
+    assert all(i.light_linking.link_state == "EXCLUDE" for i in links.collection_objects)
+    assert watch.update_scene(scene) == []  # nothing rewritten: the depsgraph handler is not woken again
+
+    _managed(obj)["twin"].hide_render = True  # the fill light alone
+    with_shell = bh.render(tmp_path / "with.exr").mean(axis=-1)
+    box.hide_render = True
+    without = bh.render(tmp_path / "without.exr").mean(axis=-1)
+    darker = float(np.mean(without - with_shell > FILL_DARKER * without))
+    print(f"pixels > {FILL_DARKER:.0%} darker with the shell: {darker:.4f}")
+    assert darker <= FILL_DARKER_PIXELS_MAX
+
+    own = bpy.data.collections.new("Artist's blockers")
+    fill.light_linking.blocker_collection = own  # the artist's own linking is left alone, and it says so
+    assert any(n == fill.name and w.startswith("failed: it has its own shadow linking")
+               for n, w in watch.update_scene(scene))
+    assert fill.light_linking.blocker_collection == own and len(own.objects) == 0
