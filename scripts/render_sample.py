@@ -3,7 +3,7 @@
     .venv/blender-5.2/bin/python scripts/render_sample.py [--frame N] [--out out/torch.png] [--samples S] [--scale PCT]
 
 The sample .blend is copied to build/demo/ first, so the bake (//ldrm/<light>/) lands there and the sample in
-the repository stays clean.
+the repository stays clean. The baked copy is saved with EEVEE set up too (Set Up EEVEE for every LDRM light).
 """
 
 import argparse
@@ -44,6 +44,11 @@ def main(argv=None) -> int:
         if bpy.ops.ldrm.bake_flame() != {"FINISHED"}:
             print(f"baking the flame of {obj.name} failed", file=sys.stderr)
             return 1
+    # EEVEE, which ignores light node trees, gets its stand-ins (the shadow shell), so the saved scene opens
+    # ready for either engine; they render only in EEVEE, so the Cycles render below does not pay for them.
+    if bpy.ops.ldrm.eevee_enable(all_lights=True) != {"FINISHED"}:
+        print("setting up EEVEE failed", file=sys.stderr)
+        return 1
     t_bake = time.perf_counter() - t0
     bpy.ops.wm.save_mainfile()
 
