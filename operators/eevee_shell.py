@@ -168,24 +168,69 @@ def resolution_limit(scene, users, frames: int = 3) -> float:
     return float(min(min(found), LIMIT_MAX)) if found else 0.0
 
 
+_OBJECT_PATHS = ("location", "rotation_mode", "rotation_euler", "rotation_quaternion", "rotation_axis_angle",
+                 "scale", "delta_location", "delta_rotation_euler", "delta_rotation_quaternion", "delta_scale")
+_CAMERA_PATHS = ("type", "lens", "ortho_scale", "sensor_width", "sensor_height", "sensor_fit", "shift_x", "shift_y",
+                 "clip_start", "clip_end")
+
+
+def _round(v):
+    return round(v, 5) if isinstance(v, float) else v
+
+
+def _animated(idblock) -> tuple[set, list]:
+    """The (path, index) channels of ``idblock`` that F-curves or drivers set, and its F-curves' keys as text."""
+    cb = compat.channelbag(idblock, create=False)
+    curves = list(cb.fcurves) if cb is not None else []
+    ad = idblock.animation_data
+    drivers = list(ad.drivers) if ad is not None else []
+    keys = sorted((fc.data_path, fc.array_index, [tuple(_round(v) for v in k.co) for k in fc.keyframe_points])
+                  for fc in curves)
+    keys += sorted((d.data_path, d.array_index, "driver") for d in drivers)
+    return {(fc.data_path, fc.array_index) for fc in curves + drivers}, keys
+
+
+def _state(idblock, paths) -> list:
+    """``idblock``'s values at ``paths`` that no F-curve or driver sets, and its animation's keys: what it is over
+    the whole range, whatever the current frame (an animated value changes from frame to frame)."""
+    moved, keys = _animated(idblock)
+    out = [keys]
+    for path in paths:
+        v = getattr(idblock, path)
+        if isinstance(v, (str, int, float, bool)):
+            out.append(_round(v) if (path, 0) not in moved and (path, -1) not in moved else None)
+        else:
+            out.append([_round(x) if (path, i) not in moved else None for i, x in enumerate(v)])
+    return out
+
+
+def _place(ob) -> list:
+    """Where ``ob`` is over the frame range, as a value that does not change with the current frame: its world
+    matrix when neither it nor a parent is animated or constrained (the usual case), else, up its parents, each
+    one's animation keys, unanimated transform values, parent inverse and constraints (a constraint target's own
+    motion is not followed)."""
+    chain = []
+    o = ob
+    while o is not None:
+        chain.append(o)
+        o = o.parent
+    if not any(_animated(o)[1] or len(o.constraints) for o in chain):
+        return [round(v, 4) for row in ob.matrix_world for v in row]
+    return [[o.name, _state(o, _OBJECT_PATHS), [round(v, 4) for row in o.matrix_parent_inverse for v in row],
+             [(c.type, c.name, getattr(getattr(c, "target", None), "name", None), round(c.influence, 4))
+              for c in o.constraints]] for o in chain]
+
+
 def view_key(scene, users) -> str:
     """What :func:`resolution_limit` depends on, as text: the camera, the render resolution and range, and
-    where the light's users are (animated objects by their animation, not the current frame's place)."""
+    where the light's users are; frame-independent, so that a moving camera or light does not look changed on
+    every frame (animated objects by their animation, :func:`_place`)."""
     r, cam = scene.render, scene.camera
     parts = [r.resolution_x, r.resolution_y, r.resolution_percentage, r.pixel_aspect_x, r.pixel_aspect_y,
              scene.frame_start, scene.frame_end]
-
-    def place(ob):
-        if ob.animation_data is not None and ob.animation_data.action is not None:
-            return ob.animation_data.action.name
-        return [round(v, 4) for row in ob.matrix_world for v in row]
-
     if cam is not None and cam.type == "CAMERA":
-        c = cam.data
-        parts += [cam.name, c.type, round(c.lens, 4), round(c.ortho_scale, 4), round(c.sensor_width, 4),
-                  round(c.sensor_height, 4), c.sensor_fit, round(c.shift_x, 4), round(c.shift_y, 4),
-                  round(c.clip_start, 5), round(c.clip_end, 3), place(cam)]
-    parts += [place(u) for u in users]
+        parts += [cam.name, _state(cam.data, _CAMERA_PATHS), _place(cam)]
+    parts += [_place(u) for u in users]
     return repr(parts)
 
 

@@ -334,3 +334,39 @@ def test_other_lights_ignore_the_shells_in_eevee_only(ldrm, tmp_path):
     assert any(n == fill.name and w.startswith("failed: it has its own shadow linking")
                for n, w in watch.update_scene(scene))
     assert fill.light_linking.blocker_collection == own and len(own.objects) == 0
+
+
+def test_the_view_key_does_not_change_with_the_frame_but_with_the_animation(ldrm, tmp_path):
+    """A moving camera (own keys, or a keyed parent) and a keyed lens give the same view key on every frame, so
+    nothing refreshes on each frame of an animation render; editing a key, or moving an unanimated channel,
+    changes it."""
+    shell = ldrm.operators.eevee_shell
+    scene, obj = _room(tmp_path)
+    scene.frame_start, scene.frame_end = 1, 3
+    cam = scene.camera
+    cam.keyframe_insert("location", frame=1)
+    cam.location.y += 1.0
+    cam.keyframe_insert("location", frame=3)
+    cam.data.keyframe_insert("lens", frame=1)
+    cam.data.lens = 20.0
+    cam.data.keyframe_insert("lens", frame=3)
+    rig = bpy.data.objects.new("Rig", None)
+    scene.collection.objects.link(rig)
+    rig.keyframe_insert("rotation_euler", frame=1)
+    rig.rotation_euler.z = 0.5
+    rig.keyframe_insert("rotation_euler", frame=3)
+    obj.parent = rig  # the light rides an animated parent
+    keys = set()
+    for f in (1, 2, 3):
+        scene.frame_set(f)
+        keys.add(shell.view_key(scene, [obj]))
+    assert len(keys) == 1
+    scene.frame_set(1)
+    first = keys.pop()
+    cam.rotation_euler.x += 0.1  # not keyed: a real change
+    assert shell.view_key(scene, [obj]) != first
+    cam.rotation_euler.x -= 0.1
+    assert shell.view_key(scene, [obj]) == first
+    fc = ldrm.compat.find_fcurve(cam, "location", 1)
+    fc.keyframe_points[-1].co.y += 0.5  # the camera's path changed
+    assert shell.view_key(scene, [obj]) != first
