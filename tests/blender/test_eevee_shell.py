@@ -296,9 +296,11 @@ def test_the_interface_timer_refreshes_once_the_changes_stop(ldrm, tmp_path):
 
 
 # A fill light behind a torch-sized shell (30 cm half-size) cast its shadow on the floor: 10.8 % of the pixels
-# more than 5 % darker at 96 x 96 (looked at: a grainy dark patch). Ignoring the shells, what is left is grain.
+# more than 5 % darker at 96 x 96 (looked at: a grainy dark patch), 14.0 % in this test (48 x 48, 4 samples) with
+# the fill light's links removed; with them, 0.0 % (what could be left is grain).
 FILL_DARKER = 0.05
 FILL_DARKER_PIXELS_MAX = 0.01
+FILL_SAMPLES = 4
 
 
 def test_other_lights_ignore_the_shells_in_eevee_only(ldrm, tmp_path):
@@ -313,7 +315,7 @@ def test_other_lights_ignore_the_shells_in_eevee_only(ldrm, tmp_path):
     watch.update_scene(scene)  # Cycles: no links on the other lights (Cycles pays for any)
     assert fill.light_linking.blocker_collection is None
     scene.render.engine = ldrm.compat.EEVEE
-    eevee_settings(scene, samples=16)
+    eevee_settings(scene, samples=FILL_SAMPLES)
     assert (obj.data.name, "shown") in watch.update_scene(scene)
     box = _managed(obj)["shell"]
     links = fill.light_linking.blocker_collection
