@@ -39,6 +39,10 @@ def cycles(scene, res=(64, 64), samples=16, bounces=0):
     if scene.world is None:
         scene.world = bpy.data.worlds.new("World")
     scene.world.color = (0, 0, 0)
+    # EEVEE renders the world into its reflection probe on every render: at the default 1024 that cost 1.2 of
+    # 2.6 s of a 48 x 48 one-sample render in software GL (measured); the world is black, so 128 gives the
+    # same (black) probe. Cycles ignores the setting.
+    scene.world.probe_resolution = "128"
     bg = scene.world.node_tree.nodes.get("Background") if scene.world.node_tree else None
     if bg is not None:
         bg.inputs["Strength"].default_value = 0.0

@@ -225,22 +225,32 @@ def test_cycles_renders_the_same_with_the_cluster(ldrm, tmp_path):
     np.testing.assert_array_equal(with_, without)
 
 
-def wall_pattern(tmp_path, method: str, samples: int) -> tuple[float, float, float]:
+def _box_average(px, k):
+    """Mean of each k x k block of pixels: a render at k times the size, seen at the base size."""
+    h, w = px.shape[:2]
+    return px.reshape(h // k, k, w // k, k, -1).mean(axis=(1, 3))
+
+
+def wall_pattern(tmp_path, method: str, samples: int, size: int = 48,
+                 supersample: int = 1) -> tuple[float, float, float]:
     """Bake the room's light (default parameters: frequency 1.5), set up EEVEE by ``method`` and return the wall
     pattern's correlation EEVEE/Cycles, the mean EEVEE/Cycles and the Cycles pattern's spread, each engine's
-    render divided by a plain light's in the same engine."""
+    render divided by a plain light's in the same engine, compared at ``size`` x ``size`` pixels. Every render is
+    made at ``supersample`` times that size and box-averaged back to it."""
     scene, obj = _room(tmp_path)
+    rendered = size * supersample
+    scene.render.resolution_x = scene.render.resolution_y = rendered
     assert bpy.ops.ldrm.bake() == {"FINISHED"}
-    cyc_ldrm = bh.render(tmp_path / "c_ldrm.exr")
-    cyc_plain = bh.render_plain(tmp_path / "c_plain.exr", obj)
+    cyc_ldrm = _box_average(bh.render(tmp_path / "c_ldrm.exr"), supersample)
+    cyc_plain = _box_average(bh.render_plain(tmp_path / "c_plain.exr", obj), supersample)
     obj.data.ldrm.eevee_method = method
     assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}  # the default 128 spots for SPOTS
-    eevee_settings(scene, res=(48, 48), samples=samples)
-    eev_ldrm = bh.render(tmp_path / "e_ldrm.exr")
+    eevee_settings(scene, res=(rendered, rendered), samples=samples)
+    eev_ldrm = _box_average(bh.render(tmp_path / "e_ldrm.exr"), supersample)
     # The plain light has no stochastic transparency to average: PLAIN_REFERENCE_SAMPLES give its picture
     # (measured: correlation 0.004 lower than with a reference at the LDRM's 32 samples) at a fraction of the cost.
     scene.eevee.taa_render_samples = min(samples, PLAIN_REFERENCE_SAMPLES)
-    eev_plain = bh.render_plain(tmp_path / "e_plain.exr", obj)
+    eev_plain = _box_average(bh.render_plain(tmp_path / "e_plain.exr", obj), supersample)
 
     # EEVEE leaves a few pixels black along the room's edges (shadow-map acne, 0.2 % of pixels): no pattern there
     lit = ((bh.luminance(cyc_plain) > 0.05 * bh.luminance(cyc_plain).max())

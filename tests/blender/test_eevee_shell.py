@@ -1,8 +1,8 @@
 """The default EEVEE method: a twin point light inside a shadow shell whose transparency is the map
 (operators/eevee_shell.py, ldrm_addon/shell.py).
 
-EEVEE renders are tiny (48 x 48); the fidelity test needs enough samples to average EEVEE's stochastic
-transparent shadows, the others use one sample (deterministic: the same scene renders the same pixels).
+EEVEE renders are tiny (48 x 48); the fidelity test averages EEVEE's stochastic transparent shadows over 4
+samples and 4 x 4 pixels of a 128 x 128 render, the others use one sample (deterministic: the same scene renders the same pixels).
 """
 
 
@@ -17,9 +17,14 @@ from test_eevee import FACTORS, _baked_light, _counts, _room, eevee_settings, rn
 KEY_TOL = 1e-5
 # Issue 13: the EEVEE wall pattern (each engine's render divided by its plain light's) correlates >= 0.85 with
 # the Cycles one at the default noise frequency. Measured on this room at 64 x 64: 0.83 / 0.90 / 0.95 at 16 / 32 /
-# 64 EEVEE samples (the grain of stochastic transparency falls like 1 / sqrt(samples)).
+# 64 EEVEE samples (the grain of stochastic transparency falls like 1 / sqrt(samples)). The test renders at
+# 128 x 128 with 4 samples and compares 4 x 4 pixel means (32 x 32): 0.900, against 0.890 at 48 x 48 with 32
+# samples, in 4.8 s instead of 28.7 s of EEVEE render (Blender 5.2, software GL: EEVEE's cost here goes with the
+# samples, hardly with the pixels). Sixteen pixels average less grain than sixteen samples (4 x 4 pixels of 2
+# samples: 0.812) because the twin's shadow texels follow the view (2 px), so neighbouring pixels share texels.
 MIN_WALL_CORRELATION = 0.85
-FIDELITY_SAMPLES = 32
+FIDELITY_SAMPLES = 4
+FIDELITY_SIZE, FIDELITY_SUPERSAMPLE = 32, 4
 # The shell passes Y / peak exactly and the twin emits power x peak: the mean is the map's (measured 1.000-1.002;
 # EEVEE's and Cycles' plain lights agree to 0.2 % here).
 MEAN_RATIO_TOL = 0.03
@@ -131,7 +136,8 @@ def _twin_data():
 
 
 def test_eevee_wall_pattern_matches_cycles(ldrm, tmp_path):
-    corr, ratio, spread = wall_pattern(tmp_path, "SHELL", samples=FIDELITY_SAMPLES)
+    corr, ratio, spread = wall_pattern(tmp_path, "SHELL", samples=FIDELITY_SAMPLES, size=FIDELITY_SIZE,
+                                       supersample=FIDELITY_SUPERSAMPLE)
     twin = _twin_data()  # the fidelity holds at the default shadow detail from the view
     assert twin.use_absolute_resolution and twin.shadow_maximum_resolution > 0.001
     assert spread > 0.1  # there is a pattern to match
