@@ -302,11 +302,11 @@ def test_the_interface_timer_refreshes_once_the_changes_stop(ldrm, tmp_path):
 
 
 # A fill light behind a torch-sized shell (30 cm half-size) cast its shadow on the floor: 10.8 % of the pixels
-# more than 5 % darker at 96 x 96 (looked at: a grainy dark patch), 14.0 % in this test (48 x 48, 4 samples) with
-# the fill light's links removed; with them, 0.0 % (what could be left is grain).
+# more than 5 % darker at 96 x 96 (looked at: a grainy dark patch); in this test (48 x 48) with the fill light's
+# links removed 13.9 % at 2 samples (14.0 % at 4, 6.2 % at 1); with them, 0.0 % (what could be left is grain).
 FILL_DARKER = 0.05
 FILL_DARKER_PIXELS_MAX = 0.01
-FILL_SAMPLES = 4
+FILL_SAMPLES = 2
 
 
 def test_other_lights_ignore_the_shells_in_eevee_only(ldrm, tmp_path):
