@@ -37,9 +37,7 @@ def child(variant: str, renders: int, samples: int) -> None:
     os.environ["XDG_CACHE_HOME"] = os.path.join(private, "cache")
     sys.path.insert(0, HERE)
     sys.path.insert(0, os.path.join(os.path.dirname(HERE), "scripts"))
-    import blender_env
 
-    blender_env.BUILD = private  # and not the zip they build
     import bench_render as br
     from bench_render import bpy
 

@@ -17,23 +17,31 @@ import bpy  # noqa: E402
 MODULE = "bl_ext.user_default.ldrm"
 
 
-def install_extension() -> str:
-    """Build build/ldrm.zip with Blender's extension builder and install and enable it; returns the zip."""
+def install_extension() -> None:
+    """Build the extension with Blender's extension builder into a private temporary folder, then install and
+    enable it from that zip. Private, because several processes do this at once (the test suite runs every
+    Blender line side by side, and tests start these scripts): Blender's builder writes ``.NAME.zip`` and renames
+    it, so a shared path let one process rename another's file away."""
+    import shutil
+    import tempfile
+
     import addon_utils
     import bl_pkg
 
-    os.makedirs(BUILD, exist_ok=True)
-    zip_path = os.path.join(BUILD, "ldrm.zip")
     if bl_pkg.cli_extension(["validate", ROOT]) != 0:
         sys.exit("blender_manifest.toml does not validate")
-    if bl_pkg.cli_extension(["build", "--source-dir", ROOT, "--output-filepath", zip_path]) != 0:
-        sys.exit("building the extension failed")
-    bpy.ops.wm.read_homefile(use_empty=True)
-    if bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default",
-                                                enable_on_install=True) != {"FINISHED"}:
-        sys.exit("installing the extension failed")
+    work = tempfile.mkdtemp(prefix="ldrm-build-")
+    try:
+        zip_path = os.path.join(work, "ldrm.zip")
+        if bl_pkg.cli_extension(["build", "--source-dir", ROOT, "--output-filepath", zip_path]) != 0:
+            sys.exit("building the extension failed")
+        bpy.ops.wm.read_homefile(use_empty=True)
+        if bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default",
+                                                    enable_on_install=True) != {"FINISHED"}:
+            sys.exit("installing the extension failed")
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
     addon_utils.enable(MODULE, default_set=True)
-    return zip_path
 
 
 def exit_process(code: int = 0) -> None:
