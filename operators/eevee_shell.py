@@ -204,11 +204,11 @@ def _state(idblock, paths) -> list:
     return out
 
 
-def _place(ob) -> list:
+def _place(ob, seen: frozenset = frozenset()) -> list:
     """Where ``ob`` is over the frame range, as a value that does not change with the current frame: its world
     matrix when neither it nor a parent is animated or constrained (the usual case), else, up its parents, each
-    one's animation keys, unanimated transform values, parent inverse and constraints (a constraint target's own
-    motion is not followed)."""
+    one's animation keys, unanimated transform values, parent inverse and constraints, with each constraint
+    target's own place (``seen`` stops a loop of targets)."""
     chain = []
     o = ob
     while o is not None:
@@ -216,9 +216,16 @@ def _place(ob) -> list:
         o = o.parent
     if not any(_animated(o)[1] or len(o.constraints) for o in chain):
         return [round(v, 4) for row in ob.matrix_world for v in row]
+    seen = seen | {o.name for o in chain}
+
+    def target(c):
+        t = getattr(c, "target", None)
+        if not isinstance(t, bpy.types.Object):
+            return None
+        return [t.name, getattr(c, "subtarget", ""), None if t.name in seen else _place(t, seen)]
+
     return [[o.name, _state(o, _OBJECT_PATHS), [round(v, 4) for row in o.matrix_parent_inverse for v in row],
-             [(c.type, c.name, getattr(getattr(c, "target", None), "name", None), round(c.influence, 4))
-              for c in o.constraints]] for o in chain]
+             [(c.type, c.name, target(c), round(c.influence, 4)) for c in o.constraints]] for o in chain]
 
 
 def view_key(scene, users) -> str:

@@ -378,3 +378,19 @@ def test_the_view_key_does_not_change_with_the_frame_but_with_the_animation(ldrm
     fc = ldrm.compat.find_fcurve(cam, "location", 1)
     fc.keyframe_points[-1].co.y += 0.5  # the camera's path changed
     assert shell.view_key(scene, [obj]) != first
+
+    # A constraint target's own place counts: moving the target moves the light; a keyed target does not
+    # change the key from frame to frame; two objects that target each other do not loop.
+    goal = bpy.data.objects.new("Goal", None)
+    scene.collection.objects.link(goal)
+    obj.constraints.new("COPY_LOCATION").target = goal
+    before = shell.view_key(scene, [obj])
+    goal.location.x += 0.5
+    bpy.context.view_layer.update()  # as after the depsgraph update that wakes the watcher
+    assert shell.view_key(scene, [obj]) != before
+    goal.keyframe_insert("location", frame=1)
+    goal.location.x += 0.5
+    goal.keyframe_insert("location", frame=3)
+    assert len({(scene.frame_set(f), shell.view_key(scene, [obj]))[1] for f in (1, 2, 3)}) == 1
+    goal.constraints.new("TRACK_TO").target = obj
+    assert shell.view_key(scene, [obj]) == shell.view_key(scene, [obj])
