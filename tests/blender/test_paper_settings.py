@@ -150,9 +150,10 @@ def test_penumbra_width_follows_the_setting_in_both_engines(ldrm, tmp_path):
         scene.render.engine = "CYCLES"
         widths[("Cycles", level)] = (_width_10_90(bh.render(tmp_path / f"c_{level}.exr"), lit), pred)
     # EEVEE: the width depends on the radius and the 4 rays x 16 steps the level sets, not on the TAA count
-    # (measured 1.02 / 1.03 / 1.00 x the prediction at 4 / 16 / 64 samples), so one 4-sample render suffices.
+    # (measured 1.02 / 1.03 / 1.00 x the prediction at 4 / 16 / 64 samples; later 1.032 / 1.006 / 1.009 at
+    # 1 / 2 / 4 on Blender 5.2), so one 2-sample render suffices.
     scene.render.engine = bh.eevee_engine()
-    scene.eevee.taa_render_samples = 4
+    scene.eevee.taa_render_samples = 2
     widths[("EEVEE", "HIGH")] = (_width_10_90(bh.render(tmp_path / "e_HIGH.exr"), lit), pred)
     for (engine, level), (w, pred) in widths.items():
         print(f"{engine} {level}: 10-90 % penumbra {w:.4f} m, predicted {pred:.4f} m ({w / pred:.3f} x)")
