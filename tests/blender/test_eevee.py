@@ -24,8 +24,9 @@ MIN_WALL_CORRELATION = 0.8
 # this room (measured 0.6211 / 0.6221); what is left is pattern detail the cluster cannot resolve.
 MEAN_RATIO_TOL = 0.03
 # Samples of the plain-light EEVEE reference in the wall-pattern tests (hard shadows: nothing to average but
-# anti-aliasing; measured: shell correlation 0.890 against 0.894 with a 32-sample reference, mean the same).
-PLAIN_REFERENCE_SAMPLES = 4
+# anti-aliasing; measured: shell correlation 0.890 against 0.894 with a 32-sample reference, mean the same; in
+# the supersampled shell test 0.900 with a 1- or a 4-sample reference, mean EEVEE/Cycles 0.9989 / 0.9973).
+PLAIN_REFERENCE_SAMPLES = 1
 # A white light must stay white: chromaticity of its pixels, max |channel / mean - 1| (EEVEE's render of a
 # white light is neutral to float rounding; 1e-3 leaves room for the 16-bit-free float EXR round trip).
 WHITE_TOL = 1e-3
