@@ -3,6 +3,7 @@ an LDRM light costs, counted in instructions").
 
     .venv/blender-5.2/bin/python benchmarks/bench_cycles_instructions.py [--variants plain,noise,ldrm,...]
                                                                          [--samples 16] [--jobs 2]
+                                                                         [--by-function]
 
 CPU time of one render drifts by +-20 % over minutes on a shared machine, more than the differences between a
 procedural light and an LDRM. Here each variant's process runs under ``valgrind --tool=cachegrind --cache-sim=no``
@@ -10,6 +11,11 @@ procedural light and an LDRM. Here each variant's process runs under ``valgrind 
 thread, fixed seed) and renders it once, and again three times; one render = (three - one) / 2, so start-up,
 baking and the first render's compiles cancel. Repeated runs agree within about 1 %. A process takes 1-2 minutes
 under valgrind; ``--jobs`` run side by side (instruction counts do not depend on the load).
+
+``--by-function`` counts one render per variant and sums cachegrind's per-function counts instead: the Cycles
+render functions (``ccl::`` less scene sync and shader compilation). These repeat within 0.03 % between runs
+(the render is single-threaded with a fixed seed), where the whole process moves by up to 1 %, so small changes
+to the lookup are compared this way (issue 13, eighth session).
 
 Variants: plain point lights; ``noise`` the procedural Noise 4D light tree; ``ldrm`` LDRM lights with a 64-texel
 map; ``image`` the LDRM light tree with a constant UV (the image read and tree alone); ``shell`` LDRM lights with
@@ -82,11 +88,38 @@ def count(variant: str, renders: int, samples: int) -> int:
     return int(m.group(1).replace(",", ""))
 
 
+# Cycles' own functions that are not the render itself: scene sync and shader compilation.
+_NOT_RENDER = re.compile(r"SVMCompiler|ShaderGraph|Scene|Session|Device|Manager|Node::|Geometry|Object|BVH|Mesh|"
+                         r"Light::|Shader::")
+
+
+def count_functions(variant: str, samples: int) -> int:
+    """Instructions of one render in Cycles' render functions, from cachegrind's per-function counts."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = os.path.join(tmp, "cg.out")
+        res = subprocess.run(["valgrind", "--tool=cachegrind", "--cache-sim=no", f"--cachegrind-out-file={out}",
+                              sys.executable, os.path.abspath(__file__), "--child", variant, "1",
+                              "--samples", str(samples)],
+                             capture_output=True, text=True, env=dict(os.environ, PYTHONHASHSEED="0"))
+        if res.returncode != 0:
+            sys.exit(f"{variant}: the counted process failed (exit {res.returncode}):\n{res.stderr[-2000:]}")
+        table = subprocess.run(["cg_annotate", "--threshold=0", "--auto=no", out], capture_output=True,
+                               text=True, check=True).stdout
+    total = 0
+    for line in table.splitlines():
+        m = re.match(r"\s*([\d,]+)\s+\([^)]*\)\s+\S*:(.*ccl::.*)$", line)
+        if m and not _NOT_RENDER.search(m.group(2)):
+            total += int(m.group(1).replace(",", ""))
+    return total
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--variants", default=",".join(VARIANTS))
     ap.add_argument("--samples", type=int, default=16)
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--by-function", action="store_true",
+                    help="one render per variant, Cycles render functions only (see above)")
     ap.add_argument("--child", nargs=2, metavar=("VARIANT", "RENDERS"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child:
@@ -100,6 +133,18 @@ def main(argv=None) -> int:
         sys.exit("valgrind was not found; install it (e.g. apt install valgrind)")
     from concurrent.futures import ThreadPoolExecutor
 
+    if args.by_function:
+        with ThreadPoolExecutor(max(1, args.jobs)) as pool:
+            got = dict(zip(variants, pool.map(lambda v: count_functions(v, args.samples), variants)))
+        base = got.get("plain")
+        print(f"\nCycles, cost room, 4 lights, 48 x 36, {args.samples} samples, 4 bounces, 1 thread: instructions of "
+              f"one render in Cycles' render functions")
+        print(f"{'variant':>15} {'G render':>9} {'x plain':>8} {'M over plain':>13}")
+        for v in variants:
+            r = got[v]
+            print(f"{v:>15} {r / 1e9:>9.4f} {r / base if base else float('nan'):>8.3f} "
+                  f"{(r - base) / 1e6 if base else float('nan'):>13.1f}")
+        return 0
     jobs = [(v, k) for v in variants for k in (1, 3)]
     with ThreadPoolExecutor(max(1, args.jobs)) as pool:
         counts = dict(zip(jobs, pool.map(lambda j: count(j[0], j[1], args.samples), jobs)))

@@ -26,7 +26,7 @@ N_MAP = "LDRM Map"  # the group's Image Texture node
 
 UV_GROUP = "LDRM Cube Atlas UV"
 PROJECTION_GROUP = "LDRM Cubemap Projection"
-UV_VERSION = 2
+UV_VERSION = 3
 PROJECTION_VERSION = 1
 VERSION_KEY = "ldrm_version"
 
@@ -113,11 +113,11 @@ def _reset(tree: bpy.types.NodeTree, sockets) -> None:
 
 
 def _build_uv(tree: bpy.types.NodeTree) -> None:
-    """Version 2: 27 nodes evaluated a lookup where version 1 took 35 (Mix nodes select, the signs sit in the
-    divisor); Cycles then runs 28 % fewer instructions for the lookup (counted with cachegrind, see
-    docs/paper_parameters.md). The formulas were checked against ``CubeLayout.direction_to_pixel`` in float32
-    at 200,000 random directions and the edge and corner ties: the same face everywhere, UV within 9e-8.
-    tests/blender/test_projection.py checks the group in renders."""
+    """Version 3: 24 nodes evaluated a lookup (28 Cycles shader nodes; version 2 took 27 / 31, version 1 35):
+    the Y test is one comparison, one negation serves s and t, and the row offset rides in t's numerator.
+    Checked in float32 against ``CubeLayout.direction_to_pixel`` at 200,000 random directions and every edge and
+    corner tie: the same face everywhere, UV within 1.1e-7 (2e-4 texel on a 1024 face). tests/blender/test_projection.py checks the group
+    in renders; the instruction counts are in docs/paper_parameters.md."""
     _reset(tree, _UV_SOCKETS)
     iface = {i.name: i for i in tree.interface.items_tree if i.item_type == "SOCKET"}
     iface["Face Size"].default_value, iface["Face Size"].min_value = 64.0, 1.0
@@ -130,19 +130,21 @@ def _build_uv(tree: bpy.types.NodeTree) -> None:
     d, n, br = gin.outputs["Direction"], gin.outputs["Face Size"], gin.outputs["Border"]
 
     # Face choice with the engine's tie order X > Y > Z: X unless |x| < max(|y|, |z|); then Z only if |y| < |z|.
+    # The tests give 0 or 1, so "Y" (not X and not Z) is the one comparison not_x > z_over_y.
     dx, dy, dz = b.separate(d)[:3]
     ax, ay, az = b.math("ABSOLUTE", dx), b.math("ABSOLUTE", dy), b.math("ABSOLUTE", dz)
     not_x = b.math("LESS_THAN", ax, b.math("MAXIMUM", ay, az))
     z_over_y = b.math("LESS_THAN", ay, az)
-    is_z = b.math("MULTIPLY", not_x, z_over_y)
-    is_y = b.math("SUBTRACT", not_x, is_z)
+    is_y = b.math("GREATER_THAN", not_x, z_over_y)
     major = b.mix(dx, b.mix(dy, dz, z_over_y), not_x)   # the signed major component M
     m = b.math("ABSOLUTE", major)
 
     # Face coordinates (cubemap.FACE_BASIS divided by |M|), with the signs moved into M or |M|:
     # +-X: s = -z / M, t = -y / |M|;  +-Y: s = x / |M|, t = z / M;  +-Z: s = x / M, t = -y / |M|.
-    s = b.math("DIVIDE", b.mix(b.math("MULTIPLY", dz, -1.0), dx, not_x), b.mix(major, m, is_y))
-    t = b.math("DIVIDE", b.mix(b.math("MULTIPLY", dy, -1.0), dz, is_y), b.mix(m, major, is_y))
+    div_s = b.mix(major, m, is_y)
+    div_t = b.mix(m, major, is_y)
+    neg_z = b.math("MULTIPLY", dz, -1.0)  # the one negation, shared by s (X faces) and -t (Y faces)
+    s = b.math("DIVIDE", b.mix(neg_z, dx, not_x), div_s)
 
     # Atlas UV: u = (col * tile + border + (s + 1) / 2 * size) / (3 tile), col = is_y + 2 is_z;
     # v = 1 - (row * tile + border + (t + 1) / 2 * size) / (2 tile), row = (1 - sign(M)) / 2.
@@ -154,13 +156,20 @@ def _build_uv(tree: bpy.types.NodeTree) -> None:
     kv = b.math("DIVIDE", half, b.math("MULTIPLY", tile, -2.0))
     cu = b.math("DIVIDE", centre, b.math("MULTIPLY", tile, 3.0))
     cv = b.math("SUBTRACT", 0.75, b.math("DIVIDE", centre, b.math("MULTIPLY", tile, 2.0)))
-    u = b.math("MULTIPLY_ADD", s, ku, b.math("MULTIPLY_ADD", not_x, 1.0 / 3.0,
-                                             b.math("MULTIPLY_ADD", is_z, 1.0 / 3.0, cu)))
-    v = b.math("MULTIPLY_ADD", t, kv, b.math("MULTIPLY_ADD", b.math("SIGN", major), 0.25, cv))
+    # u: the column's offset picked like M (X, then Y or Z).
+    u = b.math("MULTIPLY_ADD", s, ku, b.mix(cu, b.mix(b.math("ADD", cu, 1.0 / 3.0), b.math("ADD", cu, 2.0 / 3.0),
+                                                     z_over_y), not_x))
+    # v = kv t + sign(M) / 4 + cv with -t = (y | -z) / div_t, and sign(M) = div_s / div_t on every face, so
+    # v = -kv ((y | -z) - div_s / (4 kv)) / div_t + cv: no Sign node, one Multiply Add fewer.
+    neg_kv = b.math("MULTIPLY", kv, -1.0)
+    num_t = b.math("MULTIPLY_ADD", div_s, b.math("DIVIDE", 0.25, neg_kv), b.mix(dy, neg_z, is_y))
+    v = b.math("MULTIPLY_ADD", b.math("DIVIDE", num_t, div_t), neg_kv, cv)
     gout.location = (b.x + 200, 0)
     tree.links.new(b.combine(u, v, 0.0), gout.inputs["UV"])
+    # Face index (only evaluated where the output is used): row * 3 + col, col = not_x + is_z.
     row = b.math("LESS_THAN", major, 0.0)
-    tree.links.new(b.math("MULTIPLY_ADD", row, 3.0, b.math("ADD", not_x, is_z)), gout.inputs["Face"])
+    col = b.math("ADD", not_x, b.math("MULTIPLY", not_x, z_over_y))
+    tree.links.new(b.math("MULTIPLY_ADD", row, 3.0, col), gout.inputs["Face"])
     tree[VERSION_KEY] = UV_VERSION
 
 

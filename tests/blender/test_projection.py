@@ -157,3 +157,89 @@ def test_projection_follows_the_engine(ldrm, tmp_path):
     print(f"projection vs engine: mean {mean:.2e}, p99 {p99:.2e}, max {float(err.max()):.2e}")
     assert mean <= PROJ_MEAN_ERR_MAX and p99 <= PROJ_P99_ERR_MAX, (
         f"render / engine: mean relative error {mean:.4%}, 99th percentile {p99:.4%}")
+
+
+# The UV group evaluated node by node in float32 (the group as built in Blender, read back from its nodes and
+# links) against the engine's direction_to_pixel; measured 1.1e-7 at most (2e-4 of a texel on a 1024 face).
+GROUP_UV_TOL = 3e-7
+
+_MATH = {
+    "ABSOLUTE": lambda a, b, c: np.abs(a),
+    "MAXIMUM": lambda a, b, c: np.maximum(a, b),
+    "LESS_THAN": lambda a, b, c: (a < b).astype(np.float32),
+    "GREATER_THAN": lambda a, b, c: (a > b).astype(np.float32),
+    "ADD": lambda a, b, c: a + b,
+    "SUBTRACT": lambda a, b, c: a - b,
+    "MULTIPLY": lambda a, b, c: a * b,
+    "DIVIDE": lambda a, b, c: np.divide(a, b, out=np.zeros_like(a * b), where=b != 0),  # Cycles' safe divide
+    "MULTIPLY_ADD": lambda a, b, c: a * b + c,
+    "SIGN": lambda a, b, c: np.sign(a),
+}
+
+
+def _evaluate_group(tree, inputs):
+    """Output sockets of ``tree`` (name -> float32 array), computed from its nodes and links in float32.
+    Only the node types the UV group uses; anything else fails the test with its name."""
+    links = {(lk.to_node.name, lk.to_socket.identifier): lk.from_socket for lk in tree.links}
+    memo = {}
+
+    def socket_value(sock):
+        key = (sock.node.name, sock.identifier)
+        if key not in memo:
+            memo[key] = node_output(sock.node, sock)
+        return memo[key]
+
+    def input_value(node, sock):
+        src = links.get((node.name, sock.identifier))
+        if src is not None:
+            return socket_value(src)
+        v = sock.default_value
+        return np.float32(v) if isinstance(v, float) else np.asarray(v, dtype=np.float32)
+
+    def node_output(node, out):
+        kind = node.bl_idname
+        ins = {s.identifier: s for s in node.inputs}
+        if kind == "NodeGroupInput":
+            return inputs[out.name]
+        if kind == "ShaderNodeSeparateXYZ":
+            v = input_value(node, node.inputs[0])
+            return v[..., "XYZ".index(out.name)]
+        if kind == "ShaderNodeCombineXYZ":
+            parts = [np.broadcast_to(input_value(node, s), inputs["Direction"].shape[:-1]) for s in node.inputs]
+            return np.stack(parts, axis=-1).astype(np.float32)
+        if kind == "ShaderNodeMath":
+            assert not node.use_clamp
+            a, b, c = (input_value(node, s) for s in node.inputs[:3])
+            return np.asarray(_MATH[node.operation](a, b, c), dtype=np.float32)
+        if kind == "ShaderNodeMix":
+            assert node.data_type == "FLOAT" and not node.clamp_factor
+            t = input_value(node, ins["Factor_Float"])
+            a, b = input_value(node, ins["A_Float"]), input_value(node, ins["B_Float"])
+            return np.asarray(a * (np.float32(1) - t) + b * t, dtype=np.float32)
+        raise AssertionError(f"the UV group has a {kind} node this test cannot evaluate")
+
+    out = next(n for n in tree.nodes if n.bl_idname == "NodeGroupOutput")
+    return {s.name: input_value(out, s) for s in out.inputs if s.name}
+
+
+@pytest.mark.parametrize("size,border", [(64, 1), (17, 2), (1024, 0)])
+def test_the_uv_group_addresses_the_atlas_as_the_engine_does(ldrm, size, border):
+    """Every direction, including exact edge and corner ties (which a render cannot aim at), gets the engine's
+    face and atlas position from the group as built; fails if one node is miswired or one sign is off."""
+    from ldrm_addon.cubemap import CubeLayout
+
+    tree = ldrm.node_groups.projection.ensure_uv_group()
+    rng = np.random.default_rng(7)
+    ties = [(a, b, c) for a in (-1, 0, 1) for b in (-1, 0, 1) for c in (-1, 0, 1) if a or b or c]
+    ties += [(1, 1, 0.3), (0.3, 1, 1), (1, 0.3, 1), (-1, 1, 0.2), (0.2, -1, -1), (-0.5, 0.5, -0.5)]
+    d = np.concatenate([rng.normal(size=(20000, 3)), np.array(ties, float)]).astype(np.float32)
+    got = _evaluate_group(tree, {"Direction": d, "Face Size": np.float32(size), "Border": np.float32(border)})
+
+    layout = CubeLayout(size, border)
+    px, py, face = layout.direction_to_pixel(d.astype(np.float64))
+    uv = got["UV"]
+    err_u = np.abs(uv[:, 0] - px / layout.width)
+    err_v = np.abs(uv[:, 1] - (1.0 - py / layout.height))
+    print(f"UV group vs engine ({size}, {border}): max |du| {err_u.max():.2e}, max |dv| {err_v.max():.2e}")
+    assert err_u.max() < GROUP_UV_TOL and err_v.max() < GROUP_UV_TOL
+    assert np.array_equal(got["Face"].astype(np.int64), face)
