@@ -144,14 +144,22 @@ def _tick():
     return None
 
 
-@persistent
-def _on_depsgraph_update(scene, depsgraph=None):
+def note_change() -> bool:
+    """Something changed in the interface: (re)start the quiet period and make sure the timer will run. Returns
+    whether the timer is waiting (only while some light has EEVEE helpers)."""
     global _last_change
-    if bpy.app.background or not any(la.ldrm.eevee_active for la in bpy.data.lights):
-        return
+    if not any(la.ldrm.eevee_active for la in bpy.data.lights):
+        return False
     _last_change = time.monotonic()
     if not bpy.app.timers.is_registered(_tick):
         bpy.app.timers.register(_tick, first_interval=QUIET_S)
+    return True
+
+
+@persistent
+def _on_depsgraph_update(scene, depsgraph=None):
+    if not bpy.app.background:  # without a window no timer runs; render_pre does the work there
+        note_change()
 
 
 @persistent
@@ -163,7 +171,8 @@ def _on_render_pre(scene, depsgraph=None):
 @persistent
 def _on_load_post(*_args):
     """A file saved stale (by hand, or by an older LDRM) is brought up to date in the interface too."""
-    _on_depsgraph_update(None)
+    if not bpy.app.background:
+        note_change()
 
 
 _HANDLERS = (("depsgraph_update_post", _on_depsgraph_update), ("render_pre", _on_render_pre),

@@ -280,18 +280,27 @@ def test_eevee_follows_what_the_artist_changes_by_the_next_render(ldrm, tmp_path
 
 
 def test_the_interface_timer_refreshes_once_the_changes_stop(ldrm, tmp_path):
-    """The timer body that the interface's depsgraph handler schedules (here called directly: without a window
-    loop no timer runs): it waits while changes keep coming, then updates every window's scene."""
+    """What the interface's depsgraph handler does (``note_change``: the handler itself only adds the check for a
+    window, and the bpy module has none) and the timer it schedules (its body called here: without a window loop
+    no timer runs): it waits while changes keep coming, then updates every window's scene."""
     import time
 
     watch, shell = ldrm.operators.eevee_watch, ldrm.operators.eevee_shell
+    assert watch._on_depsgraph_update in bpy.app.handlers.depsgraph_update_post
     scene, obj = _room(tmp_path)
     scene.render.resolution_x = scene.render.resolution_y = 480
     assert bpy.ops.ldrm.bake() == {"FINISHED"}
+    assert not watch.note_change()  # no light has EEVEE helpers yet: nothing to watch
+    assert not bpy.app.timers.is_registered(watch._tick)
     assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
     first = _twin_data().shadow_maximum_resolution
     scene.render.resolution_percentage = 50
-    watch._last_change = time.monotonic()
+    try:
+        assert watch.note_change() and watch.note_change()  # a drag: many changes, one timer
+        assert bpy.app.timers.is_registered(watch._tick)
+    finally:
+        if bpy.app.timers.is_registered(watch._tick):
+            bpy.app.timers.unregister(watch._tick)
     wait = watch._tick()
     assert wait is not None and 0.0 < wait <= watch.QUIET_S  # still changing: come back later
     assert shell.view_changed(obj.data, scene)
