@@ -74,17 +74,24 @@ def child(variant: str, renders: int, samples: int) -> None:
     br.exit_process(0)
 
 
+def _cachegrind(variant: str, renders: int, samples: int, out: str) -> subprocess.CompletedProcess:
+    """Run one child process (``renders`` renders of ``variant``) under cachegrind, its counts written to ``out``."""
+    res = subprocess.run(["valgrind", "--tool=cachegrind", "--cache-sim=no", f"--cachegrind-out-file={out}",
+                          sys.executable, os.path.abspath(__file__), "--child", variant, str(renders),
+                          "--samples", str(samples)],
+                         capture_output=True, text=True, env=dict(os.environ, PYTHONHASHSEED="0"))
+    if res.returncode != 0:
+        sys.exit(f"{variant}: the counted process failed (exit {res.returncode}):\n{res.stderr[-2000:]}")
+    return res
+
+
 def count(variant: str, renders: int, samples: int) -> int:
     """Instructions of one child process under cachegrind."""
     with tempfile.TemporaryDirectory() as tmp:
-        out = os.path.join(tmp, "cg.out")
-        res = subprocess.run(["valgrind", "--tool=cachegrind", "--cache-sim=no", f"--cachegrind-out-file={out}",
-                              sys.executable, os.path.abspath(__file__), "--child", variant, str(renders),
-                              "--samples", str(samples)],
-                             capture_output=True, text=True, env=dict(os.environ, PYTHONHASHSEED="0"))
+        res = _cachegrind(variant, renders, samples, os.path.join(tmp, "cg.out"))
     m = re.search(r"I\s+refs:\s+([\d,]+)", res.stderr)
-    if res.returncode != 0 or not m:
-        sys.exit(f"{variant}: the counted process failed (exit {res.returncode}):\n{res.stderr[-2000:]}")
+    if not m:
+        sys.exit(f"{variant}: no instruction count in cachegrind's output:\n{res.stderr[-2000:]}")
     return int(m.group(1).replace(",", ""))
 
 
@@ -97,12 +104,7 @@ def count_functions(variant: str, samples: int) -> int:
     """Instructions of one render in Cycles' render functions, from cachegrind's per-function counts."""
     with tempfile.TemporaryDirectory() as tmp:
         out = os.path.join(tmp, "cg.out")
-        res = subprocess.run(["valgrind", "--tool=cachegrind", "--cache-sim=no", f"--cachegrind-out-file={out}",
-                              sys.executable, os.path.abspath(__file__), "--child", variant, "1",
-                              "--samples", str(samples)],
-                             capture_output=True, text=True, env=dict(os.environ, PYTHONHASHSEED="0"))
-        if res.returncode != 0:
-            sys.exit(f"{variant}: the counted process failed (exit {res.returncode}):\n{res.stderr[-2000:]}")
+        _cachegrind(variant, 1, samples, out)
         table = subprocess.run(["cg_annotate", "--threshold=0", "--auto=no", out], capture_output=True,
                                text=True, check=True).stdout
     total = 0
