@@ -116,8 +116,9 @@ def _build_uv(tree: bpy.types.NodeTree) -> None:
     """Version 3: 24 nodes evaluated a lookup (28 Cycles shader nodes; version 2 took 27 / 31, version 1 35):
     the Y test is one comparison, one negation serves s and t, and the row offset rides in t's numerator.
     Checked in float32 against ``CubeLayout.direction_to_pixel`` at 200,000 random directions and every edge and
-    corner tie: the same face everywhere, UV within 1.1e-7 (2e-4 texel on a 1024 face). tests/blender/test_projection.py checks the group
-    in renders; the instruction counts are in docs/paper_parameters.md."""
+    corner tie: the same face everywhere, UV within 1.1e-7 (2e-4 texel on a 1024 face); tests/blender/
+    test_projection.py evaluates the built group node by node and checks it in renders. The instruction counts
+    are in docs/paper_parameters.md."""
     _reset(tree, _UV_SOCKETS)
     iface = {i.name: i for i in tree.interface.items_tree if i.item_type == "SOCKET"}
     iface["Face Size"].default_value, iface["Face Size"].min_value = 64.0, 1.0

@@ -171,8 +171,7 @@ def _on_render_pre(scene, depsgraph=None):
 @persistent
 def _on_load_post(*_args):
     """A file saved stale (by hand, or by an older LDRM) is brought up to date in the interface too."""
-    if not bpy.app.background:
-        note_change()
+    _on_depsgraph_update(None)
 
 
 _HANDLERS = (("depsgraph_update_post", _on_depsgraph_update), ("render_pre", _on_render_pre),
