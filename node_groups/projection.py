@@ -26,7 +26,7 @@ N_MAP = "LDRM Map"  # the group's Image Texture node
 
 UV_GROUP = "LDRM Cube Atlas UV"
 PROJECTION_GROUP = "LDRM Cubemap Projection"
-UV_VERSION = 3
+UV_VERSION = 4
 PROJECTION_VERSION = 1
 VERSION_KEY = "ldrm_version"
 
@@ -74,6 +74,18 @@ class _Builder:
         self._connect(by_id["B_Float"], b)
         return next(sock for sock in n.outputs if sock.identifier == "Result_Float")
 
+    def map_range(self, value, from_min, from_max, to_min, to_max):
+        """Float Map Range, linear, unclamped: to_min + (value - from_min) / (from_max - from_min) x (to_max -
+        to_min), and 0 where from_max = from_min (Cycles' svm_node_map_range). One shader node doing a
+        division and a multiply-add."""
+        n = self._place(self.tree.nodes.new("ShaderNodeMapRange"))
+        n.data_type, n.interpolation_type, n.clamp = "FLOAT", "LINEAR", False
+        by_id = {sock.identifier: sock for sock in n.inputs}  # the vector copies share the names
+        for ident, v in zip(("Value", "From Min", "From Max", "To Min", "To Max"),
+                            (value, from_min, from_max, to_min, to_max)):
+            self._connect(by_id[ident], v)
+        return n.outputs["Result"]
+
     def separate(self, v):
         n = self._place(self.tree.nodes.new("ShaderNodeSeparateXYZ"))
         self._connect(n.inputs[0], v)
@@ -113,12 +125,13 @@ def _reset(tree: bpy.types.NodeTree, sockets) -> None:
 
 
 def _build_uv(tree: bpy.types.NodeTree) -> None:
-    """Version 3: 24 nodes evaluated a lookup (28 Cycles shader nodes; version 2 took 27 / 31, version 1 35):
-    the Y test is one comparison, one negation serves s and t, and the row offset rides in t's numerator.
-    Checked in float32 against ``CubeLayout.direction_to_pixel`` at 200,000 random directions and every edge and
-    corner tie: the same face everywhere, UV within 1.1e-7 (2e-4 texel on a 1024 face); tests/blender/
-    test_projection.py evaluates the built group node by node and checks it in renders. The instruction counts
-    are in docs/paper_parameters.md."""
+    """Version 4: 23 nodes evaluated a lookup (27 Cycles shader nodes; version 3 took 24 / 28, version 2 27 / 31,
+    version 1 35), and cheaper ones: Cycles' float Mix costs 4.5 M instructions a render in the cost room where a
+    Math node costs 5.4 M, so |M|, "Y" and -z are Mix nodes now, and one Map Range (8.0 M: a division and a
+    multiply-add) gives v. Checked in float32 against ``CubeLayout.direction_to_pixel`` at 200,000 random
+    directions and every edge and corner tie: the same face everywhere, UV within 1.1e-7 (2e-4 texel on a 1024
+    face); tests/blender/test_projection.py evaluates the built group node by node and checks it in renders. The
+    instruction counts are in docs/paper_parameters.md."""
     _reset(tree, _UV_SOCKETS)
     iface = {i.name: i for i in tree.interface.items_tree if i.item_type == "SOCKET"}
     iface["Face Size"].default_value, iface["Face Size"].min_value = 64.0, 1.0
@@ -131,20 +144,22 @@ def _build_uv(tree: bpy.types.NodeTree) -> None:
     d, n, br = gin.outputs["Direction"], gin.outputs["Face Size"], gin.outputs["Border"]
 
     # Face choice with the engine's tie order X > Y > Z: X unless |x| < max(|y|, |z|); then Z only if |y| < |z|.
-    # The tests give 0 or 1, so "Y" (not X and not Z) is the one comparison not_x > z_over_y.
+    # The tests give 0 or 1, so "Y" (not X and not Z) is not_x (1 - z_over_y), one Mix; a Mix whose factor is 0
+    # or 1 returns A or B exactly, so every select here is exact.
     dx, dy, dz = b.separate(d)[:3]
     ax, ay, az = b.math("ABSOLUTE", dx), b.math("ABSOLUTE", dy), b.math("ABSOLUTE", dz)
-    not_x = b.math("LESS_THAN", ax, b.math("MAXIMUM", ay, az))
+    max_yz = b.math("MAXIMUM", ay, az)
+    not_x = b.math("LESS_THAN", ax, max_yz)
     z_over_y = b.math("LESS_THAN", ay, az)
-    is_y = b.math("GREATER_THAN", not_x, z_over_y)
+    is_y = b.mix(not_x, 0.0, z_over_y)                  # not_x (1 - z_over_y)
     major = b.mix(dx, b.mix(dy, dz, z_over_y), not_x)   # the signed major component M
-    m = b.math("ABSOLUTE", major)
+    m = b.mix(ax, max_yz, not_x)                        # |M|
 
     # Face coordinates (cubemap.FACE_BASIS divided by |M|), with the signs moved into M or |M|:
     # +-X: s = -z / M, t = -y / |M|;  +-Y: s = x / |M|, t = z / M;  +-Z: s = x / M, t = -y / |M|.
     div_s = b.mix(major, m, is_y)
     div_t = b.mix(m, major, is_y)
-    neg_z = b.math("MULTIPLY", dz, -1.0)  # the one negation, shared by s (X faces) and -t (Y faces)
+    neg_z = b.mix(0.0, dz, -1.0)  # -z, the one negation, shared by s (X faces) and -t (Y faces)
     s = b.math("DIVIDE", b.mix(neg_z, dx, not_x), div_s)
 
     # Atlas UV: u = (col * tile + border + (s + 1) / 2 * size) / (3 tile), col = is_y + 2 is_z;
@@ -161,10 +176,11 @@ def _build_uv(tree: bpy.types.NodeTree) -> None:
     u = b.math("MULTIPLY_ADD", s, ku, b.mix(cu, b.mix(b.math("ADD", cu, 1.0 / 3.0), b.math("ADD", cu, 2.0 / 3.0),
                                                      z_over_y), not_x))
     # v = kv t + sign(M) / 4 + cv with -t = (y | -z) / div_t, and sign(M) = div_s / div_t on every face, so
-    # v = -kv ((y | -z) - div_s / (4 kv)) / div_t + cv: no Sign node, one Multiply Add fewer.
+    # v = -kv ((y | -z) - div_s / (4 kv)) / div_t + cv: no Sign node, one Multiply Add fewer; the division and
+    # the last multiply-add are one Map Range from [0, div_t] to [cv, cv - kv] (div_t = 0 only for d = 0).
     neg_kv = b.math("MULTIPLY", kv, -1.0)
     num_t = b.math("MULTIPLY_ADD", div_s, b.math("DIVIDE", 0.25, neg_kv), b.mix(dy, neg_z, is_y))
-    v = b.math("MULTIPLY_ADD", b.math("DIVIDE", num_t, div_t), neg_kv, cv)
+    v = b.map_range(num_t, 0.0, div_t, cv, b.math("ADD", cv, neg_kv))
     gout.location = (b.x + 200, 0)
     tree.links.new(b.combine(u, v, 0.0), gout.inputs["UV"])
     # Face index (only evaluated where the output is used): row * 3 + col, col = not_x + is_z.

@@ -216,6 +216,13 @@ def _evaluate_group(tree, inputs):
             t = input_value(node, ins["Factor_Float"])
             a, b = input_value(node, ins["A_Float"]), input_value(node, ins["B_Float"])
             return np.asarray(a * (np.float32(1) - t) + b * t, dtype=np.float32)
+        if kind == "ShaderNodeMapRange":  # Cycles' svm_node_map_range, linear
+            assert node.data_type == "FLOAT" and node.interpolation_type == "LINEAR" and not node.clamp
+            v, f0, f1, t0, t1 = (input_value(node, ins[k]) for k in ("Value", "From Min", "From Max", "To Min",
+                                                                    "To Max"))
+            span = np.broadcast_to(f1 - f0, np.broadcast(v, f1).shape)
+            factor = np.divide(v - f0, span, out=np.zeros(span.shape, np.float32), where=span != 0)
+            return np.where(span != 0, t0 + factor * (t1 - t0), np.float32(0)).astype(np.float32)
         raise AssertionError(f"the UV group has a {kind} node this test cannot evaluate")
 
     out = next(n for n in tree.nodes if n.bl_idname == "NodeGroupOutput")
