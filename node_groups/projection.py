@@ -127,11 +127,11 @@ def _reset(tree: bpy.types.NodeTree, sockets) -> None:
 def _build_uv(tree: bpy.types.NodeTree) -> None:
     """Version 4: 23 nodes evaluated a lookup (27 Cycles shader nodes; version 3 took 24 / 28, version 2 27 / 31,
     version 1 35), and cheaper ones: Cycles' float Mix costs 4.5 M instructions a render in the cost room where a
-    Math node costs 5.4 M, so |M|, "Y" and -z are Mix nodes now, and one Map Range (8.0 M: a division and a
-    multiply-add) gives v. Checked in float32 against ``CubeLayout.direction_to_pixel`` at 200,000 random
-    directions and every edge and corner tie: the same face everywhere, UV within 1.1e-7 (2e-4 texel on a 1024
-    face); tests/blender/test_projection.py evaluates the built group node by node and checks it in renders. The
-    instruction counts are in docs/paper_parameters.md."""
+    Math node costs 5.4 M, so max(|y|, |z|), |M|, "Y" and -z are Mix nodes now, and one Map Range (8.0 M: a
+    division and a multiply-add) gives v. Checked in float32 against ``CubeLayout.direction_to_pixel`` at
+    200,000 random directions and every edge and corner tie for five layouts: the same face everywhere, UV
+    within 1.3e-7 (3e-4 of a texel on a 1024 face); tests/blender/test_projection.py evaluates the built group
+    node by node and checks it in renders. The instruction counts are in docs/paper_parameters.md."""
     _reset(tree, _UV_SOCKETS)
     iface = {i.name: i for i in tree.interface.items_tree if i.item_type == "SOCKET"}
     iface["Face Size"].default_value, iface["Face Size"].min_value = 64.0, 1.0
@@ -148,9 +148,9 @@ def _build_uv(tree: bpy.types.NodeTree) -> None:
     # or 1 returns A or B exactly, so every select here is exact.
     dx, dy, dz = b.separate(d)[:3]
     ax, ay, az = b.math("ABSOLUTE", dx), b.math("ABSOLUTE", dy), b.math("ABSOLUTE", dz)
-    max_yz = b.math("MAXIMUM", ay, az)
-    not_x = b.math("LESS_THAN", ax, max_yz)
     z_over_y = b.math("LESS_THAN", ay, az)
+    max_yz = b.mix(ay, az, z_over_y)                    # max(|y|, |z|)
+    not_x = b.math("LESS_THAN", ax, max_yz)
     is_y = b.mix(not_x, 0.0, z_over_y)                  # not_x (1 - z_over_y)
     major = b.mix(dx, b.mix(dy, dz, z_over_y), not_x)   # the signed major component M
     m = b.mix(ax, max_yz, not_x)                        # |M|
