@@ -86,13 +86,18 @@ class _Builder:
             self._connect(by_id[ident], v)
         return n.outputs["Result"]
 
-    def separate(self, v):
-        n = self._place(self.tree.nodes.new("ShaderNodeSeparateXYZ"))
+    def separate_rgb(self, v):
+        """Separate Color (RGB): the three components of a vector from one Cycles shader node (Separate XYZ
+        compiles to one per component)."""
+        n = self._place(self.tree.nodes.new("ShaderNodeSeparateColor"))
+        n.mode = "RGB"
         self._connect(n.inputs[0], v)
-        return n.outputs
+        return n.outputs["Red"], n.outputs["Green"], n.outputs["Blue"]
 
-    def combine(self, x, y, z):
-        n = self._place(self.tree.nodes.new("ShaderNodeCombineXYZ"))
+    def combine_rgb(self, x, y, z):
+        """Combine Color (RGB): one Cycles shader node for a vector from three floats (Combine XYZ takes three)."""
+        n = self._place(self.tree.nodes.new("ShaderNodeCombineColor"))
+        n.mode = "RGB"
         for sock, v in zip(n.inputs, (x, y, z)):
             self._connect(sock, v)
         return n.outputs[0]
@@ -125,13 +130,16 @@ def _reset(tree: bpy.types.NodeTree, sockets) -> None:
 
 
 def _build_uv(tree: bpy.types.NodeTree) -> None:
-    """Version 4: 23 nodes evaluated a lookup (27 Cycles shader nodes; version 3 took 24 / 28, version 2 27 / 31,
-    version 1 35), and cheaper ones: Cycles' float Mix costs 4.5 M instructions a render in the cost room where a
-    Math node costs 5.4 M, so max(|y|, |z|), |M|, "Y" and -z are Mix nodes now, and one Map Range (8.0 M: a
-    division and a multiply-add) gives v. Checked in float32 against ``CubeLayout.direction_to_pixel`` at
-    200,000 random directions and every edge and corner tie for five layouts: the same face everywhere, UV
-    within 1.3e-7 (3e-4 of a texel on a 1024 face); tests/blender/test_projection.py evaluates the built group
-    node by node and checks it in renders. The instruction counts are in docs/paper_parameters.md."""
+    """Version 4: 22 nodes a lookup, each one Cycles shader node (version 3 took 24 nodes / 28 shader nodes,
+    version 2 27 / 31, version 1 35), and cheaper ones. Cycles' interpreter costs more per node than the
+    arithmetic: in the cost room a float Mix costs 4.5 M instructions a render, a Math node 5.4 M, and Separate /
+    Combine XYZ compile to one shader node per component where Separate / Combine Color (RGB) are one. So
+    max(|y|, |z|), "Y" and -z are Mix nodes, the divisors are picked straight from the components (no M and |M|
+    first), one Map Range (a division and a multiply-add) gives v, and the components go in and out through the
+    Color nodes. Checked in float32 against ``CubeLayout.direction_to_pixel`` at 200,000 random directions and
+    every edge and corner tie for five layouts: the same face everywhere, UV within 1.3e-7 (3e-4 of a texel on a
+    1024 face); tests/blender/test_projection.py evaluates the built group node by node and checks it in
+    renders. The instruction counts are in docs/paper_parameters.md."""
     _reset(tree, _UV_SOCKETS)
     iface = {i.name: i for i in tree.interface.items_tree if i.item_type == "SOCKET"}
     iface["Face Size"].default_value, iface["Face Size"].min_value = 64.0, 1.0
@@ -146,19 +154,18 @@ def _build_uv(tree: bpy.types.NodeTree) -> None:
     # Face choice with the engine's tie order X > Y > Z: X unless |x| < max(|y|, |z|); then Z only if |y| < |z|.
     # The tests give 0 or 1, so "Y" (not X and not Z) is not_x (1 - z_over_y), one Mix; a Mix whose factor is 0
     # or 1 returns A or B exactly, so every select here is exact.
-    dx, dy, dz = b.separate(d)[:3]
+    dx, dy, dz = b.separate_rgb(d)
     ax, ay, az = b.math("ABSOLUTE", dx), b.math("ABSOLUTE", dy), b.math("ABSOLUTE", dz)
     z_over_y = b.math("LESS_THAN", ay, az)
     max_yz = b.mix(ay, az, z_over_y)                    # max(|y|, |z|)
     not_x = b.math("LESS_THAN", ax, max_yz)
     is_y = b.mix(not_x, 0.0, z_over_y)                  # not_x (1 - z_over_y)
-    major = b.mix(dx, b.mix(dy, dz, z_over_y), not_x)   # the signed major component M
-    m = b.mix(ax, max_yz, not_x)                        # |M|
 
-    # Face coordinates (cubemap.FACE_BASIS divided by |M|), with the signs moved into M or |M|:
-    # +-X: s = -z / M, t = -y / |M|;  +-Y: s = x / |M|, t = z / M;  +-Z: s = x / M, t = -y / |M|.
-    div_s = b.mix(major, m, is_y)
-    div_t = b.mix(m, major, is_y)
+    # Face coordinates (cubemap.FACE_BASIS divided by |M|, M the signed major component), with the signs moved
+    # into M or |M|:  +-X: s = -z / M, t = -y / |M|;  +-Y: s = x / |M|, t = z / M;  +-Z: s = x / M, t = -y / |M|.
+    # Each divisor is picked straight from the components (X, then Y or Z), not from M and |M|: one Mix fewer.
+    div_s = b.mix(dx, b.mix(ay, dz, z_over_y), not_x)   # M, |y|, M
+    div_t = b.mix(ax, b.mix(dy, az, z_over_y), not_x)   # |x|, M, |z|
     neg_z = b.mix(0.0, dz, -1.0)  # -z, the one negation, shared by s (X faces) and -t (Y faces)
     s = b.math("DIVIDE", b.mix(neg_z, dx, not_x), div_s)
 
@@ -182,8 +189,9 @@ def _build_uv(tree: bpy.types.NodeTree) -> None:
     num_t = b.math("MULTIPLY_ADD", div_s, b.math("DIVIDE", 0.25, neg_kv), b.mix(dy, neg_z, is_y))
     v = b.map_range(num_t, 0.0, div_t, cv, b.math("ADD", cv, neg_kv))
     gout.location = (b.x + 200, 0)
-    tree.links.new(b.combine(u, v, 0.0), gout.inputs["UV"])
+    tree.links.new(b.combine_rgb(u, v, 0.0), gout.inputs["UV"])
     # Face index (only evaluated where the output is used): row * 3 + col, col = not_x + is_z.
+    major = b.mix(dx, b.mix(dy, dz, z_over_y), not_x)   # M
     row = b.math("LESS_THAN", major, 0.0)
     col = b.math("ADD", not_x, b.math("MULTIPLY", not_x, z_over_y))
     tree.links.new(b.math("MULTIPLY_ADD", row, 3.0, col), gout.inputs["Face"])

@@ -204,6 +204,14 @@ def _evaluate_group(tree, inputs):
         if kind == "ShaderNodeSeparateXYZ":
             v = input_value(node, node.inputs[0])
             return v[..., "XYZ".index(out.name)]
+        if kind == "ShaderNodeSeparateColor":
+            assert node.mode == "RGB"
+            v = input_value(node, node.inputs[0])
+            return v[..., ("Red", "Green", "Blue").index(out.name)]
+        if kind == "ShaderNodeCombineColor":
+            assert node.mode == "RGB"
+            parts = [np.broadcast_to(input_value(node, s), inputs["Direction"].shape[:-1]) for s in node.inputs]
+            return np.stack(parts, axis=-1).astype(np.float32)
         if kind == "ShaderNodeCombineXYZ":
             parts = [np.broadcast_to(input_value(node, s), inputs["Direction"].shape[:-1]) for s in node.inputs]
             return np.stack(parts, axis=-1).astype(np.float32)
