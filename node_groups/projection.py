@@ -56,14 +56,6 @@ class _Builder:
             self._connect(sock, v)
         return n.outputs[0]
 
-    def vmath(self, op, a, b=None):
-        n = self._place(self.tree.nodes.new("ShaderNodeVectorMath"))
-        n.operation = op
-        self._connect(n.inputs[0], a)
-        if b is not None:
-            self._connect(n.inputs[1], b)
-        return n.outputs["Value"] if op in ("DOT_PRODUCT", "LENGTH", "DISTANCE") else n.outputs["Vector"]
-
     def mix(self, a, b, factor):
         """Float Mix node, factor unclamped: exactly ``a`` at factor 0 and ``b`` at 1 (a select)."""
         n = self._place(self.tree.nodes.new("ShaderNodeMix"))
