@@ -124,14 +124,15 @@ def _reset(tree: bpy.types.NodeTree, sockets) -> None:
 def _build_uv(tree: bpy.types.NodeTree) -> None:
     """Version 4: 22 nodes a lookup, each one Cycles shader node (version 3 took 24 nodes / 28 shader nodes,
     version 2 27 / 31, version 1 35), and cheaper ones. Cycles' interpreter costs more per node than the
-    arithmetic: in the cost room a float Mix costs 4.5 M instructions a render, a Math node 5.4 M, and Separate /
-    Combine XYZ compile to one shader node per component where Separate / Combine Color (RGB) are one. So
-    max(|y|, |z|), "Y" and -z are Mix nodes, the divisors are picked straight from the components (no M and |M|
-    first), one Map Range (a division and a multiply-add) gives v, and the components go in and out through the
-    Color nodes. Checked in float32 against ``CubeLayout.direction_to_pixel`` at 200,000 random directions and
-    every edge and corner tie for five layouts: the same face everywhere, UV within 1.3e-7 (3e-4 of a texel on a
-    1024 face); tests/blender/test_projection.py evaluates the built group node by node and checks it in
-    renders. The instruction counts are in docs/paper_parameters.md."""
+    arithmetic: in the cost room a float Mix costs 4.5 M instructions a render, a Math node 5.4 M (3.3 / 6.5 M in
+    Blender 4.5), and Separate / Combine XYZ compile to one shader node per component where Separate / Combine
+    Color (RGB) are one. So the picks, "Y", -z and both multiply-adds are Mix nodes, the divisors are picked
+    straight from the components (no M and |M| first), one Map Range (a division and a multiply-add) gives v, and
+    the components go in and out through the Color nodes; 13 of the 22 are Mix nodes. Checked in float32 against
+    ``CubeLayout.direction_to_pixel`` at 200,000 random directions and every edge and corner tie for seven
+    layouts: the same face everywhere, UV within 1.5e-7 (4e-4 of a texel on a 1024 face; version 3: 1.1e-7);
+    tests/blender/test_projection.py evaluates the built group node by node and checks it in renders. The
+    instruction counts are in docs/paper_parameters.md."""
     _reset(tree, _UV_SOCKETS)
     iface = {i.name: i for i in tree.interface.items_tree if i.item_type == "SOCKET"}
     iface["Face Size"].default_value, iface["Face Size"].min_value = 64.0, 1.0
@@ -171,15 +172,21 @@ def _build_uv(tree: bpy.types.NodeTree) -> None:
     kv = b.math("DIVIDE", half, b.math("MULTIPLY", tile, -2.0))
     cu = b.math("DIVIDE", centre, b.math("MULTIPLY", tile, 3.0))
     cv = b.math("SUBTRACT", 0.75, b.math("DIVIDE", centre, b.math("MULTIPLY", tile, 2.0)))
-    # u: the column's offset picked like M (X, then Y or Z).
-    u = b.math("MULTIPLY_ADD", s, ku, b.mix(cu, b.mix(b.math("ADD", cu, 1.0 / 3.0), b.math("ADD", cu, 2.0 / 3.0),
-                                                     z_over_y), not_x))
+    # u = ku s + off, off the column's offset cu + col / 3 picked like the divisors (X, then Y or Z). As one Mix
+    # with the constant factor ku: off' (1 - ku) + s ku, off' = off / (1 - ku) (a Mix costs less than a Multiply
+    # Add; one rounding more, UV within 1.5e-7 of the engine's).
+    one_ku = b.math("SUBTRACT", 1.0, ku)
+    off = [b.math("DIVIDE", b.math("ADD", cu, k / 3.0), one_ku) for k in range(3)]
+    u = b.mix(b.mix(off[0], b.mix(off[1], off[2], z_over_y), not_x), s, ku)
     # v = kv t + sign(M) / 4 + cv with -t = (y | -z) / div_t, and sign(M) = div_s / div_t on every face, so
-    # v = -kv ((y | -z) - div_s / (4 kv)) / div_t + cv: no Sign node, one Multiply Add fewer; the division and
-    # the last multiply-add are one Map Range from [0, div_t] to [cv, cv - kv] (div_t = 0 only for d = 0).
+    # v = -kv ((y | -z) + c div_s) / div_t + cv with c = 1 / (4 -kv): no Sign node. The numerator is one Mix with
+    # the constant factor f = c / (1 + c): (1 - f) ((y | -z) + c div_s); the division, the 1 + c back and the
+    # last multiply-add are one Map Range from [0, div_t] to [cv, cv - kv (1 + c)] (div_t = 0 only for d = 0).
     neg_kv = b.math("MULTIPLY", kv, -1.0)
-    num_t = b.math("MULTIPLY_ADD", div_s, b.math("DIVIDE", 0.25, neg_kv), b.mix(dy, neg_z, is_y))
-    v = b.map_range(num_t, 0.0, div_t, cv, b.math("ADD", cv, neg_kv))
+    c_row = b.math("DIVIDE", 0.25, neg_kv)
+    c1 = b.math("ADD", c_row, 1.0)
+    num_t = b.mix(b.mix(dy, neg_z, is_y), div_s, b.math("DIVIDE", c_row, c1))
+    v = b.map_range(num_t, 0.0, div_t, cv, b.math("MULTIPLY_ADD", neg_kv, c1, cv))
     gout.location = (b.x + 200, 0)
     tree.links.new(b.combine_rgb(u, v, 0.0), gout.inputs["UV"])
     # Face index (only evaluated where the output is used): row * 3 + col, col = not_x + is_z.

@@ -160,7 +160,7 @@ def test_projection_follows_the_engine(ldrm, tmp_path):
 
 
 # The UV group evaluated node by node in float32 (the group as built in Blender, read back from its nodes and
-# links) against the engine's direction_to_pixel; measured 1.1e-7 at most (2e-4 of a texel on a 1024 face).
+# links) against the engine's direction_to_pixel; measured 1.5e-7 at most (4e-4 of a texel on a 1024 face).
 GROUP_UV_TOL = 3e-7
 
 _MATH = {
