@@ -208,11 +208,8 @@ def _evaluate_group(tree, inputs):
             assert node.mode == "RGB"
             v = input_value(node, node.inputs[0])
             return v[..., ("Red", "Green", "Blue").index(out.name)]
-        if kind == "ShaderNodeCombineColor":
-            assert node.mode == "RGB"
-            parts = [np.broadcast_to(input_value(node, s), inputs["Direction"].shape[:-1]) for s in node.inputs]
-            return np.stack(parts, axis=-1).astype(np.float32)
-        if kind == "ShaderNodeCombineXYZ":
+        if kind in ("ShaderNodeCombineXYZ", "ShaderNodeCombineColor"):
+            assert kind == "ShaderNodeCombineXYZ" or node.mode == "RGB"
             parts = [np.broadcast_to(input_value(node, s), inputs["Direction"].shape[:-1]) for s in node.inputs]
             return np.stack(parts, axis=-1).astype(np.float32)
         if kind == "ShaderNodeMath":
