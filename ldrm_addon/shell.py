@@ -27,8 +27,9 @@ from numpy.typing import ArrayLike, NDArray
 from .cubemap import FACE_BASIS, FACE_NAMES, CubeLayout
 from .errors import ParameterError
 
-__all__ = ["LUMA", "TWIN_TEXEL_PIXELS", "ShellLevels", "film_pixel_radius", "shell_levels", "shell_mesh",
-           "transmission", "twin_resolution_limit"]
+__all__ = ["HALFTONE_GAIN", "HALFTONE_MAX_CELLS", "HALFTONE_MIN_BLUR", "LUMA", "TWIN_TEXEL_PIXELS", "ShellLevels",
+           "dot_side", "film_pixel_radius", "halftone_cells", "halftone_cell_count", "shell_levels", "shell_mesh",
+           "transmission", "twin_resolution_limit", "uses_halftone"]
 
 # Rec.709 / sRGB luminance weights (the maps are linear Rec.709, manifest "colorspace"): the same weights as the
 # shell material's dot product (operators/eevee_shell.py), so the engine and the shader agree on Y.
@@ -40,6 +41,22 @@ BLACK = 1e-12
 # samples x pages; one level coarser than EEVEE's choice took 8 lights from 2.5x to about 1.55x a plain light's
 # render (docs/paper_parameters.md), with the pattern's correlation unchanged.
 TWIN_TEXEL_PIXELS = 2.0
+
+# The halftone shell (issue 13, tenth session), for lights with a radius. EEVEE redraws a transparent caster's
+# shadow pages every sample, and a jittered light all of its pages every sample; an opaque caster under a light
+# with filtered (unjittered) soft shadows is drawn once a frame. So a soft light's shell is opaque geometry: each
+# cube face split into cells, each cell holding one opaque square whose area follows the map, placed at a random
+# point of its cell (a regular grid beats with the shadow map's texels: measured correlation 0.51 against 0.88).
+# The light's soft shadow blurs the squares together when it spans several cells: the penumbra seen through the
+# shell spans about radius / half-size (0.2 at the usual 5 radii, 6 cells of a 64-cell face).
+HALFTONE_MIN_BLUR = 0.1   # radius / half-size below this (hard or nearly hard lights): the transparent shell
+HALFTONE_MAX_CELLS = 64   # cells per face edge at most (the penumbra spans 6+ of them at radius / half 0.2)
+# EEVEE's filtered soft shadow tests several points of its shadow map along a ray, so an open fraction T of
+# a halftone passes less than T (measured, radius 6 cm, half-size 30 cm, EEVEE's default 1 ray / 6 steps, 16
+# samples: T = 0.25 / 0.5 / 0.75 / 0.9 passed 0.03 / 0.35 / 0.65 / 0.84, jittered 0.24 / 0.49 / 0.75 / 0.90):
+# about max(0, (T - 0.25) / 0.75). Opening 0.25 + 0.75 tau instead passes tau: the opaque area is
+# HALFTONE_GAIN (1 - tau) of the cell.
+HALFTONE_GAIN = 0.75
 
 
 def shell_mesh(layout: CubeLayout) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.float64]]:
@@ -69,6 +86,78 @@ def shell_mesh(layout: CubeLayout) -> tuple[NDArray[np.float64], NDArray[np.int6
             quad.reverse()
         faces.append(quad)
     return np.array(verts), np.array(faces, dtype=np.int64), np.array(uvs)
+
+
+def uses_halftone(radius: float, half: float) -> bool:
+    """True when a light of ``radius`` with a shell of half-size ``half`` gets the halftone shell: its penumbra
+    through the shell spans at least ``HALFTONE_MIN_BLUR`` of a face's half-width.
+
+    >>> uses_halftone(0.06, 0.3), uses_halftone(0.0, 0.05), uses_halftone(0.004, 0.05)
+    (True, False, False)
+    """
+    return bool(radius > 0.0 and half > 0.0 and radius / half >= HALFTONE_MIN_BLUR)
+
+
+def halftone_cell_count(layout: CubeLayout) -> int:
+    """Cells along a face edge: one per map texel, at most ``HALFTONE_MAX_CELLS``."""
+    return int(min(layout.size, HALFTONE_MAX_CELLS))
+
+
+def dot_side(tau: ArrayLike) -> NDArray[np.float64]:
+    """Side of a cell's opaque square, as a fraction of the cell's, that passes transmission ``tau`` through
+    EEVEE's filtered soft shadow: ``sqrt(HALFTONE_GAIN (1 - tau))`` (what the shell's geometry nodes compute).
+
+    >>> dot_side([0.0, 1.0, 2.0]).round(4).tolist()
+    [0.866, 0.0, 0.0]
+    """
+    t = np.clip(np.asarray(tau, dtype=np.float64), 0.0, 1.0)
+    return np.sqrt(HALFTONE_GAIN * (1.0 - t))
+
+
+def halftone_cells(layout: CubeLayout, cells: int, seed: int = 0) -> tuple[NDArray[np.float64], NDArray[np.int64],
+                                                                           NDArray[np.float64], NDArray[np.float64]]:
+    """The halftone shell of half-size 1 before its squares are sized: every face split into ``cells`` x
+    ``cells`` separate quads. Returns vertices (4 per cell), quads (outward), each cell's atlas UV at its centre
+    (Blender's V-up convention; the cube-face coordinates are linear on a face, so this is
+    ``CubeLayout.direction_to_pixel`` of the centre's direction) and each cell's pivot: a point drawn uniformly
+    from the cell (fixed ``seed``: the same bytes every build). Scaling a cell by ``a`` about its pivot leaves a
+    square of side ``a`` inside the cell, centred at ``centre + (1 - a) (pivot - centre)``.
+
+    >>> v, q, uv, pivot = halftone_cells(CubeLayout(16, 1), 4)
+    >>> v.shape, q.shape, uv.shape, pivot.shape
+    ((384, 3), (96, 4), (96, 2), (96, 3))
+    >>> bool(np.all(np.abs(pivot).max(axis=1) == 1.0))
+    True
+    """
+    if not isinstance(cells, (int, np.integer)) or cells < 1:
+        raise ParameterError(f"cells must be a whole number of at least 1, got {cells!r}")
+    rng = np.random.default_rng(seed)
+    k = np.arange(cells, dtype=np.float64)
+    lo = -1.0 + 2.0 * k / cells               # cell edges in face coordinates s, t
+    hi = -1.0 + 2.0 * (k + 1.0) / cells
+    mid = 0.5 * (lo + hi)
+    si, ti = np.meshgrid(np.arange(cells), np.arange(cells), indexing="xy")
+    si, ti = si.ravel(), ti.ravel()
+    verts, quads, uvs, pivots = [], [], [], []
+    for f, name in enumerate(FACE_NAMES):
+        c, r, d = (np.array(v, dtype=np.float64) for v in FACE_BASIS[name])
+        col, row = f % 3, f // 3
+        corners = [(lo[si], lo[ti]), (hi[si], lo[ti]), (hi[si], hi[ti]), (lo[si], hi[ti])]
+        pts = np.stack([c + s[:, None] * r + t[:, None] * d for s, t in corners], axis=1)  # (n, 4, 3)
+        if np.dot(np.cross(r, d), c) < 0.0:  # wind so the normal points outward
+            pts = pts[:, ::-1]
+        s0, t0 = mid[si], mid[ti]
+        px = col * layout.tile + layout.border + (s0 + 1.0) * 0.5 * layout.size
+        py = row * layout.tile + layout.border + (t0 + 1.0) * 0.5 * layout.size
+        uvs.append(np.stack([px / layout.width, 1.0 - py / layout.height], axis=1))
+        ps = rng.uniform(lo[si], hi[si])
+        pt = rng.uniform(lo[ti], hi[ti])
+        pivots.append(c + ps[:, None] * r + pt[:, None] * d)
+        base = sum(len(v) for v in verts)
+        verts.append(pts.reshape(-1, 3))
+        quads.append(base + np.arange(4 * len(si)).reshape(-1, 4))
+    return (np.concatenate(verts), np.concatenate(quads).astype(np.int64), np.concatenate(uvs),
+            np.concatenate(pivots))
 
 
 @dataclass(frozen=True)

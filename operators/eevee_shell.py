@@ -7,9 +7,13 @@
   map's mean colour; jittered soft shadows with no over-blur, because the filtered soft shadow darkens partial
   transparency (measured: 50 % transmission showed as 32 % filtered, 49 % jittered) and jitter measured no dearer
   here (8 lights: 3.54x a plain light with it, 3.69x without, one run);
-* a *shell* cube of six UV-mapped quads around it, seen only by shadows, whose EEVEE material passes
-  ``Y(map) / peak`` through the same image (and image user: frame mapping) the light tree plays. Its Cycles
-  output is a plain Transparent BSDF, so Cycles renders exactly as without it;
+* a *shell* cube around it, seen only by shadows. For a hard light (``uses_halftone`` false: radius under a
+  tenth of the shell's half-size) six UV-mapped quads whose EEVEE material passes ``Y(map) / peak`` through the
+  same image (and image user: frame mapping) the light tree plays. For a soft light an opaque *halftone*: every
+  face split into cells, each an opaque square sized per frame from the same image by a geometry nodes modifier
+  (node_groups/halftone.py), under a twin with filtered soft shadows, so EEVEE draws its shadow pages once a
+  frame instead of every sample (8 lights of 6 cm: 1.04-1.15x a plain light against 1.7-1.9x; issue 13, tenth
+  session). Either way the Cycles output is a plain Transparent BSDF, so Cycles renders exactly as without it;
 * shadow linking: every twin ignores the other lights' shells (EEVEE honours blocker collections; measured);
 * shadow detail from the view: EEVEE redraws a transparent caster's shadow pages every sample, so the twin's
   shadow map costs samples x pages. Its resolution limit (:func:`resolution_limit`) lets a shadow texel cover up
@@ -32,9 +36,9 @@ from .. import compat
 from ..ldrm_addon.cubemap import CubeLayout
 from ..ldrm_addon.errors import BakeIOError
 from ..ldrm_addon.imageio import read_image
-from ..ldrm_addon.shell import (LUMA, ShellLevels, film_pixel_radius, shell_levels, shell_mesh,
-                                 twin_resolution_limit)
-from ..node_groups import projection
+from ..ldrm_addon.shell import (LUMA, ShellLevels, film_pixel_radius, halftone_cell_count, halftone_cells,
+                                 shell_levels, shell_mesh, twin_resolution_limit, uses_halftone)
+from ..node_groups import halftone, projection
 
 SHELL_TAG = "ldrm_eevee_shell"   # on managed twin / shell objects and their data: "twin" or "shell"
 LINK_TAG = "ldrm_shadow_link"     # on the blocker collections made here
@@ -46,6 +50,8 @@ SHELL_MIN_RADII = 1.2
 SHELL_MIN = 0.05
 SHELL_MAX = 1.0
 CORNER = 3.0 ** 0.5  # a cube corner is this far out per unit half-size
+KIND_KEY = "ldrm_shell_kind"  # on twin light data and shell meshes: "halftone" or "transparent"
+MODIFIER = "LDRM Halftone"     # the halftone shell's geometry nodes modifier
 TWIN_LIMIT = "ldrm_resolution_limit"  # on twin light data: the shadow resolution limit the view asks for (0: none)
 VIEW_KEY = "ldrm_view_key"            # on twin light data: the camera, resolution and light positions it came from
 VIEW_SPACING_DEG = 10.0  # rays from the light to find where it lands in view (410 a position)
@@ -278,23 +284,53 @@ def levels(plan: list[tuple[int, str]], layout: CubeLayout) -> ShellLevels:
     return ShellLevels(lv.peak, lv.colour[[index[p] for p in paths]])
 
 
-def _shell_mesh_data(light, layout: CubeLayout, half: float) -> bpy.types.Mesh:
+def _shell_mesh_data(light, layout: CubeLayout, half: float, halftone_shell: bool = False) -> bpy.types.Mesh:
     name = f"LDRM Shell {light.name}"
     me = bpy.data.meshes.new(name)
-    v, f, uv = shell_mesh(layout)
-    me.from_pydata([tuple(p) for p in v * half], [], [tuple(int(i) for i in q) for q in f])
-    layer = me.uv_layers.new(name="UVMap")
-    for poly in me.polygons:
-        for li in poly.loop_indices:
-            layer.data[li].uv = tuple(uv[me.loops[li].vertex_index])
+    if halftone_shell:  # separate cell quads with their atlas UV and pivot (node_groups/halftone.py sizes them)
+        v, q, uv, pivot = halftone_cells(layout, halftone_cell_count(layout))
+        me.vertices.add(len(v))
+        me.vertices.foreach_set("co", (v * half).astype(np.float32).ravel())
+        me.loops.add(q.size)
+        me.loops.foreach_set("vertex_index", q.astype(np.int32).ravel())
+        me.polygons.add(len(q))
+        me.polygons.foreach_set("loop_start", (4 * np.arange(len(q))).astype(np.int32))
+        me.update()
+        for attr, values in ((halftone.UV_ATTR, np.c_[uv, np.zeros(len(uv))]), (halftone.PIVOT_ATTR, pivot * half)):
+            a = me.attributes.new(attr, "FLOAT_VECTOR", "FACE")
+            a.data.foreach_set("vector", values.astype(np.float32).ravel())
+        me[KIND_KEY] = "halftone"
+    else:
+        v, f, uv = shell_mesh(layout)
+        me.from_pydata([tuple(p) for p in v * half], [], [tuple(int(i) for i in q) for q in f])
+        layer = me.uv_layers.new(name="UVMap")
+        for poly in me.polygons:
+            for li in poly.loop_indices:
+                layer.data[li].uv = tuple(uv[me.loops[li].vertex_index])
+        me[KIND_KEY] = "transparent"
     me[SHELL_TAG] = "shell"
     return me
 
 
-def _material(light, peak: float) -> bpy.types.Material:
-    """Get or (re)build the shell's material: EEVEE output = mix(opaque, transparent, Y(map) / peak); Cycles
-    output = Transparent BSDF (Cycles sees through it). The Image Texture copies the light tree's image and
-    frame mapping, so both engines play the same file on every frame."""
+def _halftone_group(light, peak: float) -> bpy.types.NodeTree:
+    """The light's halftone geometry nodes group, playing the same file on every frame as its light tree."""
+    src = light.ldrm.projection.nodes[projection.N_MAP]
+    name = f"{halftone.GROUP} ({light.name})"
+    existing = bpy.data.node_groups.get(name)
+    if existing is not None and existing.get(halftone.OWNER_KEY) != light.name:
+        existing = None
+    tree = halftone.ensure_group(existing, light.name)
+    tree[halftone.OWNER_KEY] = light.name
+    halftone.configure_halftone(tree, src.image, projection.read_projection(light.ldrm.projection),
+                                src.interpolation, peak)
+    return tree
+
+
+def _material(light, peak: float, halftone_shell: bool = False) -> bpy.types.Material:
+    """Get or (re)build the shell's material: EEVEE output = mix(opaque, transparent, Y(map) / peak), or for the
+    halftone shell opaque (its geometry carries the map); Cycles output = Transparent BSDF (Cycles sees through
+    it). The Image Texture copies the light tree's image and frame mapping, so both engines play the same file
+    on every frame."""
     name = f"LDRM Shell {light.name}"
     mat = bpy.data.materials.get(name)
     if mat is None or mat.get(SHELL_TAG) != light.name:
@@ -302,6 +338,19 @@ def _material(light, peak: float) -> bpy.types.Material:
         mat[SHELL_TAG] = light.name
     tree = compat.material_tree(mat)
     tree.nodes.clear()
+    if halftone_shell:
+        opaque = tree.nodes.new("ShaderNodeBsdfDiffuse")
+        opaque.inputs["Color"].default_value = (0.0, 0.0, 0.0, 1.0)
+        out_e = tree.nodes.new("ShaderNodeOutputMaterial")
+        out_e.target, out_e.location = "EEVEE", (250, 100)
+        tree.links.new(opaque.outputs[0], out_e.inputs["Surface"])
+        cycles_clear = tree.nodes.new("ShaderNodeBsdfTransparent")
+        out_c = tree.nodes.new("ShaderNodeOutputMaterial")
+        out_c.target, out_c.location = "CYCLES", (250, -150)
+        tree.links.new(cycles_clear.outputs[0], out_c.inputs["Surface"])
+        mat.use_transparent_shadow = False  # an opaque caster: its shadow pages are drawn once a frame
+        mat.surface_render_method = "DITHERED"
+        return mat
     src = light.ldrm.projection.nodes[projection.N_MAP]
     tex = tree.nodes.new("ShaderNodeTexImage")  # reads the mesh's UV map: the atlas lookup (shell.py)
     tex.name = projection.N_MAP
@@ -348,6 +397,9 @@ def build(light, scene, coll, users: list, frames: list[int], rgb: np.ndarray, l
     e, c = energy_and_colour(rgb)
     twin = bpy.data.lights.new(f"LDRM EEVEE {light.name}", "POINT")
     twin[SHELL_TAG] = "twin"
+    half = half_size(light, scene, users)
+    soft = uses_halftone(light.shadow_soft_size, half)
+    twin[KIND_KEY] = "halftone" if soft else "transparent"
     twin.energy, twin.color = float(e[0]), tuple(c[0])
     twin[TWIN_LIMIT] = resolution_limit(scene, users)
     twin[VIEW_KEY] = view_key(scene, users)
@@ -363,8 +415,9 @@ def build(light, scene, coll, users: list, frames: list[int], rgb: np.ndarray, l
         compat.write_keys(twin, "energy", 0, fr, e, "CONSTANT", group="LDRM EEVEE", action=action)
         for ch in range(3):
             compat.write_keys(twin, "color", ch, fr, c[:, ch], "CONSTANT", group="LDRM EEVEE", action=action)
-    mesh = _shell_mesh_data(light, layout, half_size(light, scene, users))
-    mesh.materials.append(_material(light, lv.peak))
+    mesh = _shell_mesh_data(light, layout, half, soft)
+    mesh.materials.append(_material(light, lv.peak, soft))
+    group = _halftone_group(light, lv.peak) if soft else None
     for parent in users:
         t = bpy.data.objects.new(f"LDRM EEVEE {parent.name}", twin)
         s = bpy.data.objects.new(f"LDRM Shell {parent.name}", mesh)
@@ -377,13 +430,17 @@ def build(light, scene, coll, users: list, frames: list[int], rgb: np.ndarray, l
         s.visible_camera = s.visible_diffuse = s.visible_glossy = False
         s.visible_transmission = s.visible_volume_scatter = False
         s.display_type = "WIRE"
+        if group is not None:
+            s.modifiers.new(MODIFIER, "NODES").node_group = group
     return [twin]
 
 
 def sync_twin(twin, light) -> None:
     """The twin's own shadow settings on top of the point light's (see the module docstring)."""
     twin.use_shadow = True
-    twin.use_shadow_jitter = True
+    # the halftone shell is opaque: filtered soft shadows draw its pages once a frame (jitter redraws them every
+    # sample); the transparent shell needs jitter (filtered soft shadows darken partial transparency)
+    twin.use_shadow_jitter = twin.get(KIND_KEY) != "halftone"
     twin.shadow_jitter_overblur = 0.0
     limit = float(twin.get(TWIN_LIMIT, 0.0))  # from the view (resolution_limit); the light's own if coarser
     own = light.shadow_maximum_resolution if light.use_absolute_resolution else 0.0
@@ -422,9 +479,11 @@ def managed(coll) -> list:
 
 def remove(coll) -> None:
     """Delete the twins and shells in ``coll`` with their data, actions, materials and blocker collections."""
-    datas, actions, mats = set(), set(), set()
+    datas, actions, mats, groups = set(), set(), set(), set()
     for o in managed(coll):
         datas.add(o.data)
+        groups.update(m.node_group for m in o.modifiers if m.type == "NODES" and m.node_group is not None
+                      and m.node_group.get(halftone.OWNER_KEY))
         links = o.light_linking.blocker_collection if o.type == "LIGHT" else None
         bpy.data.objects.remove(o)
         if links is not None and links.get(LINK_TAG) and links.users == 0:
@@ -442,6 +501,9 @@ def remove(coll) -> None:
     for m in mats:
         if m.users == 0:
             bpy.data.materials.remove(m)
+    for g in groups:
+        if g.users == 0:
+            bpy.data.node_groups.remove(g)
 
 
 def _is_bystander(ob) -> bool:

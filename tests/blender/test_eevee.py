@@ -203,12 +203,12 @@ def test_set_up_without_a_map_is_refused_and_changes_nothing(ldrm, tmp_path):
 
 # ----- renders -----------------------------------------------------------------------------------------------
 
-def _room(tmp_path):
+def _room(tmp_path, radius=0.0):
     scene = bpy.context.scene
     bh.cycles(scene, res=(48, 48), samples=4, bounces=0)
     bh.add_box_room()
     scene.frame_start = scene.frame_end = 1
-    obj = bh.add_point_light(energy=300.0, location=(0.0, 0.0, 1.5))
+    obj = bh.add_point_light(energy=300.0, location=(0.0, 0.0, 1.5), radius=radius)
     obj.data.ldrm.directory = str(tmp_path / "bake")
     bh.add_camera((0.0, -2.9, 1.5), (math.radians(90), 0.0, 0.0), lens=10.0)
     bh.select_only(obj)
@@ -232,13 +232,13 @@ def _box_average(px, k):
     return px.reshape(h // k, k, w // k, k, -1).mean(axis=(1, 3))
 
 
-def wall_pattern(tmp_path, method: str, samples: int, size: int = 48,
-                 supersample: int = 1) -> tuple[float, float, float]:
+def wall_pattern(tmp_path, method: str, samples: int, size: int = 48, supersample: int = 1,
+                 radius: float = 0.0) -> tuple[float, float, float]:
     """Bake the room's light (default parameters: frequency 1.5), set up EEVEE by ``method`` and return the wall
     pattern's correlation EEVEE/Cycles, the mean EEVEE/Cycles and the Cycles pattern's spread, each engine's
     render divided by a plain light's in the same engine, compared at ``size`` x ``size`` pixels. Every render is
-    made at ``supersample`` times that size and box-averaged back to it."""
-    scene, obj = _room(tmp_path)
+    made at ``supersample`` times that size and box-averaged back to it; the light has ``radius``."""
+    scene, obj = _room(tmp_path, radius)
     rendered = size * supersample
     scene.render.resolution_x = scene.render.resolution_y = rendered
     assert bpy.ops.ldrm.bake() == {"FINISHED"}

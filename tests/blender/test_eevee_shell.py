@@ -28,6 +28,11 @@ FIDELITY_SIZE, FIDELITY_SUPERSAMPLE = 32, 4
 # The shell passes Y / peak exactly and the twin emits power x peak: the mean is the map's (measured 1.000-1.002;
 # EEVEE's and Cycles' plain lights agree to 0.2 % here).
 MEAN_RATIO_TOL = 0.03
+# A soft light (radius 6 cm) gets the halftone shell under filtered soft shadows (ldrm_addon/shell.py,
+# HALFTONE_GAIN): no stochastic transparency, so few samples; the gain is a fit of EEVEE's response, so the mean
+# is looser.
+HALFTONE_SAMPLES = 4
+HALFTONE_MEAN_TOL = 0.08
 
 
 def _managed(obj):
@@ -121,8 +126,9 @@ def test_a_light_without_shadows_gets_spots(ldrm, tmp_path):
 
 # ----- renders -----------------------------------------------------------------------------------------------
 
-def test_cycles_renders_the_same_with_the_shell(ldrm, tmp_path):
-    scene, obj = _room(tmp_path)
+@pytest.mark.parametrize("radius", [0.0, 0.06])  # the transparent shell, the halftone shell
+def test_cycles_renders_the_same_with_the_shell(ldrm, tmp_path, radius):
+    scene, obj = _room(tmp_path, radius)
     assert bpy.ops.ldrm.bake() == {"FINISHED"}
     without = bh.render(tmp_path / "without.exr")
     assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
@@ -143,6 +149,62 @@ def test_eevee_wall_pattern_matches_cycles(ldrm, tmp_path):
     assert spread > 0.1  # there is a pattern to match
     assert corr >= MIN_WALL_CORRELATION
     assert ratio == pytest.approx(1.0, abs=MEAN_RATIO_TOL)
+
+
+def test_soft_light_wall_pattern_matches_cycles_through_the_halftone(ldrm, tmp_path):
+    corr, ratio, spread = wall_pattern(tmp_path, "SHELL", samples=HALFTONE_SAMPLES, size=FIDELITY_SIZE,
+                                       supersample=FIDELITY_SUPERSAMPLE, radius=0.06)
+    assert _twin_data().get("ldrm_shell_kind") == "halftone"
+    assert spread > 0.1
+    assert corr >= MIN_WALL_CORRELATION
+    assert ratio == pytest.approx(1.0, abs=HALFTONE_MEAN_TOL)
+
+
+def test_a_soft_light_gets_a_halftone_shell_sized_by_each_frames_map(ldrm, tmp_path):
+    from ldrm_addon.imageio import read_image
+    from ldrm_addon.shell import HALFTONE_GAIN, transmission
+
+    scene, obj = _baked_light(tmp_path, frames=(1, 3))
+    obj.data.shadow_soft_size = 0.06
+    before = _counts() | {"meshes": len(bpy.data.meshes)}
+    bh.select_only(obj)
+    assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
+    parts = _managed(obj)
+    twin, shell = parts["twin"], parts["shell"]
+    assert twin.data.get("ldrm_shell_kind") == "halftone"
+    assert not twin.data.use_shadow_jitter  # an opaque caster under filtered soft shadows: drawn once a frame
+    assert not shell.data.materials[0].use_transparent_shadow
+    assert [m.type for m in shell.modifiers] == ["NODES"]
+    once = _counts() | {"meshes": len(bpy.data.meshes)}
+    assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}  # re-run: replaced, not duplicated
+    assert _counts() | {"meshes": len(bpy.data.meshes)} == once
+
+    shell = _managed(obj)["shell"]
+    layout, plan = ldrm.operators.eevee.frame_files(obj.data, scene)
+    assert [f for f, _ in plan] == [1, 2, 3]
+    peak = ldrm.operators.eevee_shell.levels(plan, layout).peak
+    me = shell.data
+    n = len(me.polygons)
+    full = np.empty(n)
+    me.polygons.foreach_get("area", full)
+    uv = np.empty(3 * n, dtype=np.float32)
+    me.attributes["ldrm_uv"].data.foreach_get("vector", uv)
+    uv = uv.reshape(n, 3)
+    tx = np.round(uv[:, 0] * layout.width - 0.5).astype(int)  # one cell per texel here (16-texel map)
+    ty = np.round((1.0 - uv[:, 1]) * layout.height - 0.5).astype(int)
+    got = []
+    for frame, path in plan:
+        scene.frame_set(frame)
+        ev = shell.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
+        area = np.empty(len(ev.polygons))
+        ev.polygons.foreach_get("area", area)
+        want = HALFTONE_GAIN * (1.0 - transmission(read_image(path), peak)[ty, tx])
+        # float32 geometry and luminance: 1e-5 of a cell's area
+        np.testing.assert_allclose(area / full, want, atol=1e-5)
+        got.append(area / full)
+    assert np.abs(got[0] - got[2]).max() > 0.01  # each frame its own map
+    assert bpy.ops.ldrm.eevee_disable() == {"FINISHED"}
+    assert _counts() | {"meshes": len(bpy.data.meshes)} == before
 
 
 def test_rebake_with_a_new_seed_shows_the_new_map_in_eevee(ldrm, tmp_path):

@@ -6,8 +6,9 @@ import pytest
 
 from ldrm_addon.cubemap import FACE_NAMES, CubeLayout
 from ldrm_addon.errors import ParameterError
-from ldrm_addon.shell import (BLACK, LUMA, TWIN_TEXEL_PIXELS, film_pixel_radius, shell_levels, shell_mesh,
-                              transmission, twin_resolution_limit)
+from ldrm_addon.shell import (BLACK, HALFTONE_GAIN, HALFTONE_MIN_BLUR, LUMA, TWIN_TEXEL_PIXELS, dot_side,
+                              film_pixel_radius, halftone_cell_count, halftone_cells, shell_levels, shell_mesh,
+                              transmission, twin_resolution_limit, uses_halftone)
 
 # Interpolating the corner UVs is the rasteriser's job; on a plane face it reproduces the lookup up to rounding.
 UV_TOL = 1e-12
@@ -124,3 +125,62 @@ def test_twin_limit_refuses_bad_input(kwargs, msg):
     args = dict(camera_depth=[1.0], light_distance=[1.0], pixel_radius=0.01) | kwargs
     with pytest.raises(ParameterError, match=msg):
         twin_resolution_limit(**args)
+
+
+# ----- the halftone shell (soft lights) ------------------------------------------------------------------------
+
+@pytest.mark.parametrize("size,border,cells", [(16, 1, 16), (64, 2, 64), (96, 1, 64), (5, 0, 5)])
+def test_halftone_cell_uvs_are_the_lookup_of_the_cell_centres(size, border, cells):
+    lay = CubeLayout(size, border)
+    v, q, uv, pivot = halftone_cells(lay, cells)
+    assert v.shape == (24 * cells * cells, 3) and q.shape == (6 * cells * cells, 4)
+    centre = v[q].mean(axis=1)
+    px, py, face = lay.direction_to_pixel(centre)
+    assert np.abs(uv - np.stack([px / lay.width, 1.0 - py / lay.height], axis=1)).max() < UV_TOL
+    # every face gets cells x cells cells, each on its own face of the cube
+    assert np.bincount(face, minlength=6).tolist() == [cells * cells] * 6
+    if cells == size:  # one cell per texel: the centre is the texel centre, read exactly by a bilinear lookup
+        assert np.abs(px - 0.5 - np.round(px - 0.5)).max() < 1e-9 and np.abs(py - 0.5 - np.round(py - 0.5)).max() < 1e-9
+
+
+def test_halftone_cells_are_outward_separate_quads_with_a_pivot_inside():
+    lay = CubeLayout(8, 1)
+    cells = 8
+    v, q, uv, pivot = halftone_cells(lay, cells)
+    assert len(np.unique(q)) == q.size  # no shared corners: each cell scales on its own
+    p0, p1, p2 = v[q[:, 0]], v[q[:, 1]], v[q[:, 2]]
+    centre = v[q].mean(axis=1)
+    assert np.all(np.einsum("ij,ij->i", np.cross(p1 - p0, p2 - p0), centre) > 0.0)  # outward
+    lo, hi = v[q].min(axis=1), v[q].max(axis=1)
+    assert np.all(pivot >= lo - 1e-12) and np.all(pivot <= hi + 1e-12)
+    # a cell scaled by a about its pivot stays inside the cell, at centre + (1 - a) (pivot - centre)
+    for a in (0.0, 0.3, 0.866, 1.0):
+        scaled = pivot[:, None, :] + a * (v[q] - pivot[:, None, :])
+        assert np.all(scaled >= lo[:, None, :] - 1e-12) and np.all(scaled <= hi[:, None, :] + 1e-12)
+    # the pivots are spread over the cells, not all at the centre (a regular grid beats with the shadow texels)
+    side = 2.0 / cells
+    off = np.abs(pivot - centre).max(axis=1) / (0.5 * side)
+    assert 0.3 < float(np.median(off)) < 0.95
+    # the same inputs give the same bytes
+    again = halftone_cells(lay, cells)
+    assert all(np.array_equal(x, y) for x, y in zip((v, q, uv, pivot), again))
+
+
+def test_dot_side_passes_the_transmission_through_the_calibrated_gain():
+    tau = np.linspace(0.0, 1.0, 11)
+    side = dot_side(tau)
+    np.testing.assert_allclose(side ** 2, HALFTONE_GAIN * (1.0 - tau), atol=1e-15)
+    assert np.all(np.isfinite(dot_side([-1.0, 2.0, 0.5])))
+    assert dot_side([-1.0])[0] == pytest.approx(np.sqrt(HALFTONE_GAIN)) and dot_side([2.0])[0] == 0.0
+
+
+def test_halftone_only_for_lights_whose_penumbra_spans_cells():
+    assert uses_halftone(0.06, 0.3) and uses_halftone(0.01, 0.05)
+    assert not uses_halftone(0.0, 0.05) and not uses_halftone(HALFTONE_MIN_BLUR * 0.05 * 0.99, 0.05)
+    assert halftone_cell_count(CubeLayout(16, 1)) == 16 and halftone_cell_count(CubeLayout(1024, 2)) == 64
+
+
+@pytest.mark.parametrize("cells", [0, -3, 2.5, None])
+def test_halftone_cells_refuse_a_bad_count(cells):
+    with pytest.raises(ParameterError, match="cells must be a whole number"):
+        halftone_cells(CubeLayout(8, 1), cells)

@@ -1,0 +1,105 @@
+"""The "LDRM Halftone Shell" geometry node groups: the soft light's EEVEE shell sized from the map, every frame.
+
+The shell mesh (``ldrm_addon.shell.halftone_cells``) is a cube of separate cell quads, each with its atlas UV
+(face attribute ``ldrm_uv``) and a pivot (``ldrm_pivot``). Per frame this group reads the map file that the light
+tree plays on that frame (the same image, and the same frame mapping as ``projection.configure_projection``),
+takes each cell's transmission ``tau = Y / peak`` and scales the cell about its pivot to the side
+``sqrt(HALFTONE_GAIN (1 - tau))`` (``ldrm_addon.shell.dot_side``). No Python runs at render time and no driver
+is used: the frame comes from the Scene Time node, the constants are node values written here.
+
+Each light gets its own group (it holds the light's image and peak); it is rebuilt in place by every
+:func:`configure_halftone`, so re-running never duplicates it.
+"""
+
+from __future__ import annotations
+
+import bpy
+
+from ..ldrm_addon.shell import HALFTONE_GAIN, LUMA
+from .projection import ProjectionLayout
+
+GROUP = "LDRM Halftone Shell"
+UV_ATTR, PIVOT_ATTR = "ldrm_uv", "ldrm_pivot"
+OWNER_KEY = "ldrm_light"
+
+
+def ensure_group(existing: bpy.types.NodeTree | None, label: str) -> bpy.types.NodeTree:
+    """``existing`` if it is a geometry node group, else a new one named after ``label``."""
+    if existing is not None and existing.bl_idname == "GeometryNodeTree":
+        return existing
+    return bpy.data.node_groups.new(f"{GROUP} ({label})", "GeometryNodeTree")
+
+
+def _interface(tree) -> None:
+    have = [(i.name, i.in_out, i.socket_type) for i in tree.interface.items_tree if i.item_type == "SOCKET"]
+    want = [("Geometry", "OUTPUT", "NodeSocketGeometry"), ("Geometry", "INPUT", "NodeSocketGeometry")]
+    if sorted(have) != sorted(want):
+        tree.interface.clear()
+        tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+        tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+
+
+def configure_halftone(tree: bpy.types.NodeTree, image: bpy.types.Image, layout: ProjectionLayout,
+                       interpolation: str, peak: float) -> None:
+    """(Re)build ``tree``: scene frame -> the file the light tree shows -> each cell's transmission -> its
+    square's size. ``layout`` is :func:`projection.read_projection` of the light's projection group."""
+    _interface(tree)
+    tree.nodes.clear()
+    nodes, links = tree.nodes, tree.links
+    x = [0]
+
+    def new(idname, **props):
+        n = nodes.new(idname)
+        n.location = (x[0], 0)
+        x[0] += 180
+        for k, v in props.items():
+            setattr(n, k, v)
+        return n
+
+    def math(op, a, b=None, c=None, clamp=False):
+        n = new("ShaderNodeMath", operation=op, use_clamp=clamp)
+        for sock, v in zip(n.inputs, (a, b, c)):
+            if isinstance(v, bpy.types.NodeSocket):
+                links.new(v, sock)
+            elif v is not None:
+                sock.default_value = v
+        return n.outputs[0]
+
+    gin = new("NodeGroupInput")
+    # Which file the light tree plays on this frame (projection.configure_projection, ProjectionLayout.
+    # shown_files): a sequence held at its ends, or cyclic; a single image ignores the frame.
+    frame = math("FLOOR", new("GeometryNodeInputSceneTime").outputs["Frame"])
+    if layout.sequence and layout.cyclic:
+        number = math("ADD", math("FLOORED_MODULO", math("SUBTRACT", frame, float(layout.frame_start)),
+                                  float(max(1, layout.frame_duration))), 1.0 + layout.frame_offset)
+    elif layout.sequence:
+        rel = math("SUBTRACT", frame, float(layout.frame_start - 1))
+        held = math("MINIMUM", math("MAXIMUM", rel, 1.0), float(max(1, layout.frame_duration)))
+        number = math("ADD", held, float(layout.frame_offset))
+    else:
+        number = None
+    uv = new("GeometryNodeInputNamedAttribute", data_type="FLOAT_VECTOR")
+    uv.inputs["Name"].default_value = UV_ATTR
+    tex = new("GeometryNodeImageTexture", interpolation=interpolation, extension="EXTEND")
+    tex.inputs["Image"].default_value = image
+    links.new(uv.outputs["Attribute"], tex.inputs["Vector"])
+    if number is not None:
+        links.new(number, tex.inputs["Frame"])
+    luma = new("ShaderNodeVectorMath", operation="DOT_PRODUCT")  # Y, the engine's Rec.709 weights
+    links.new(tex.outputs["Color"], luma.inputs[0])
+    luma.inputs[1].default_value = tuple(float(c) for c in LUMA)
+    tau = math("MULTIPLY", luma.outputs["Value"], 1.0 / peak, clamp=True)
+    # the square's side (ldrm_addon.shell.dot_side): opaque area HALFTONE_GAIN (1 - tau) of the cell
+    side = math("SQRT", math("MULTIPLY_ADD", tau, -HALFTONE_GAIN, HALFTONE_GAIN))
+    pivot = new("GeometryNodeInputNamedAttribute", data_type="FLOAT_VECTOR")
+    pivot.inputs["Name"].default_value = PIVOT_ATTR
+    scale = new("GeometryNodeScaleElements", domain="FACE")
+    if "Scale Mode" in scale.inputs:  # 5.0+: a menu socket; 4.5: a node property
+        scale.inputs["Scale Mode"].default_value = "Uniform"
+    else:
+        scale.scale_mode = "UNIFORM"
+    links.new(gin.outputs["Geometry"], scale.inputs["Geometry"])
+    links.new(side, scale.inputs["Scale"])
+    links.new(pivot.outputs["Attribute"], scale.inputs["Center"])
+    gout = new("NodeGroupOutput")
+    links.new(scale.outputs["Geometry"], gout.inputs["Geometry"])
