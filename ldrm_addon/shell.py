@@ -27,8 +27,8 @@ from numpy.typing import ArrayLike, NDArray
 from .cubemap import FACE_BASIS, FACE_NAMES, CubeLayout
 from .errors import ParameterError
 
-__all__ = ["HALFTONE_GAIN", "HALFTONE_MAX_CELLS", "HALFTONE_MIN_BLUR", "LUMA", "TWIN_TEXEL_PIXELS", "ShellLevels",
-           "dot_side", "film_pixel_radius", "halftone_cells", "halftone_cell_count", "shell_levels", "shell_mesh",
+__all__ = ["HALFTONE_EXPONENT", "HALFTONE_MAX_CELLS", "HALFTONE_MIN_EXPONENT", "HALFTONE_MIN_BLUR", "LUMA", "TWIN_TEXEL_PIXELS", "ShellLevels",
+           "dot_side", "film_pixel_radius", "halftone_cells", "halftone_cell_count", "halftone_exponent", "shell_levels", "shell_mesh",
            "transmission", "twin_resolution_limit", "uses_halftone"]
 
 # Rec.709 / sRGB luminance weights (the maps are linear Rec.709, manifest "colorspace"): the same weights as the
@@ -51,12 +51,26 @@ TWIN_TEXEL_PIXELS = 2.0
 # shell spans about radius / half-size (0.2 at the usual 5 radii, 6 cells of a 64-cell face).
 HALFTONE_MIN_BLUR = 0.1   # radius / half-size below this (hard or nearly hard lights): the transparent shell
 HALFTONE_MAX_CELLS = 64   # cells per face edge at most (the penumbra spans 6+ of them at radius / half 0.2)
-# EEVEE's filtered soft shadow tests several points of its shadow map along a ray, so an open fraction T of
-# a halftone passes less than T (measured, radius 6 cm, half-size 30 cm, EEVEE's default 1 ray / 6 steps, 16
-# samples: T = 0.25 / 0.5 / 0.75 / 0.9 passed 0.03 / 0.35 / 0.65 / 0.84, jittered 0.24 / 0.49 / 0.75 / 0.90):
-# about max(0, (T - 0.25) / 0.75). Opening 0.25 + 0.75 tau instead passes tau: the opaque area is
-# HALFTONE_GAIN (1 - tau) of the cell.
-HALFTONE_GAIN = 0.75
+# Below this exponent (HALFTONE_EXPONENT) EEVEE's response is no power law any more (it passes nearly everything
+# above x = 0.75) and no opening matches it: measured on the wall, the mean came out 0.78 / 0.38 of Cycles' at
+# 10 / 15 cm and 16 steps, against 0.99-1.02 wherever k >= 0.82. Such lights keep the transparent shell.
+HALFTONE_MIN_EXPONENT = 0.8
+# EEVEE's filtered soft shadow does not integrate over the light: it marches a few steps of a ray from a point
+# on the light towards the shading point through the shadow map of the light's centre, and a ray that any step
+# finds behind an occluder is shadowed. So a halftone of open fraction x passes about x ** k, not x (measured,
+# EEVEE 16 samples, shell at 5 radii; in the maps' range x = 0.4-1 one exponent fits within 0.02): k falls
+# with the light's radius (its rays sweep more cells) and with the scene's shadow step count. The halftone is
+# opened to tau ** (1 / k) so that it passes tau (``dot_side``). Measured on Blender 5.2, 1 ray (4 rays gave the
+# same at 6 steps: 0.353 against 0.354 at x = 0.5); x = 0.5 / 0.75 / 0.9 passed, 6 steps (EEVEE's default):
+# radius 2 cm 0.288 / 0.594 / 0.819, 3 cm 0.299 / 0.606 / 0.824, 6 cm 0.354 / 0.649 / 0.843, 10 cm 0.441 /
+# 0.711 / 0.878, 15 cm 0.554 / 0.797 / 0.918; 16 steps (Paper Settings MEDIUM / HIGH): 2 cm 0.333 / 0.633 /
+# 0.835, 3 cm 0.385 / 0.672 / 0.857, 5 cm (4 rays) 0.486 / 0.747 / 0.893, 6 cm 0.535 / 0.785 / 0.914, 10 cm
+# 0.692 / 0.898 / 0.970, 15 cm (4 rays) 0.744 / 0.938 / 0.989 (there x ** k fits poorly: the light passes
+# nearly everything above x = 0.75).
+# Jittered soft shadows pass x itself (0.494 / 0.748 / 0.898 at 6 cm) but redraw every page every sample.
+HALFTONE_RADII = (0.02, 0.03, 0.06, 0.10, 0.15)
+HALFTONE_EXPONENT = {6: (1.83, 1.77, 1.54, 1.20, 0.82),   # k: mean of log(passed) / log(x) at x = 0.5, 0.75, 0.9
+                     16: (1.63, 1.41, 0.87, 0.40, 0.25)}
 
 
 def shell_mesh(layout: CubeLayout) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.float64]]:
@@ -88,14 +102,17 @@ def shell_mesh(layout: CubeLayout) -> tuple[NDArray[np.float64], NDArray[np.int6
     return np.array(verts), np.array(faces, dtype=np.int64), np.array(uvs)
 
 
-def uses_halftone(radius: float, half: float) -> bool:
-    """True when a light of ``radius`` with a shell of half-size ``half`` gets the halftone shell: its penumbra
-    through the shell spans at least ``HALFTONE_MIN_BLUR`` of a face's half-width.
+def uses_halftone(radius: float, half: float, steps: int = 6) -> bool:
+    """True when a light of ``radius`` with a shell of half-size ``half`` gets the halftone shell under a scene
+    shadow step count of ``steps``: its penumbra through the shell spans at least ``HALFTONE_MIN_BLUR`` of a face's
+    half-width, and EEVEE's response there is one the halftone can be opened for (``HALFTONE_MIN_EXPONENT``).
 
-    >>> uses_halftone(0.06, 0.3), uses_halftone(0.0, 0.05), uses_halftone(0.004, 0.05)
-    (True, False, False)
+    >>> uses_halftone(0.06, 0.3), uses_halftone(0.0, 0.05), uses_halftone(0.004, 0.05), uses_halftone(0.1, 0.5, 16)
+    (True, False, False, False)
     """
-    return bool(radius > 0.0 and half > 0.0 and radius / half >= HALFTONE_MIN_BLUR)
+    if not (radius > 0.0 and half > 0.0 and radius / half >= HALFTONE_MIN_BLUR):
+        return False
+    return halftone_exponent(radius, steps) >= HALFTONE_MIN_EXPONENT
 
 
 def halftone_cell_count(layout: CubeLayout) -> int:
@@ -103,15 +120,33 @@ def halftone_cell_count(layout: CubeLayout) -> int:
     return int(min(layout.size, HALFTONE_MAX_CELLS))
 
 
-def dot_side(tau: ArrayLike) -> NDArray[np.float64]:
-    """Side of a cell's opaque square, as a fraction of the cell's, that passes transmission ``tau`` through
-    EEVEE's filtered soft shadow: ``sqrt(HALFTONE_GAIN (1 - tau))`` (what the shell's geometry nodes compute).
+def halftone_exponent(radius: float, steps: int) -> float:
+    """The exponent k with which EEVEE's filtered soft shadow passes ``x ** k`` of a halftone of open fraction
+    ``x`` (``HALFTONE_EXPONENT``): interpolated in the light's ``radius`` (held beyond the measured radii) and
+    linearly in the scene's shadow step count between the measured 6 and 16 (held beyond them).
 
-    >>> dot_side([0.0, 1.0, 2.0]).round(4).tolist()
-    [0.866, 0.0, 0.0]
+    >>> halftone_exponent(0.06, 6), halftone_exponent(1.0, 6), halftone_exponent(0.06, 64) == halftone_exponent(0.06, 16)
+    (1.54, 0.82, True)
     """
+    if not np.isfinite(radius) or radius < 0.0:
+        raise ParameterError(f"the light radius must be a number >= 0, got {radius!r}")
+    rows = sorted(HALFTONE_EXPONENT)
+    k = [float(np.interp(radius, HALFTONE_RADII, HALFTONE_EXPONENT[n])) for n in rows]
+    return float(np.interp(float(steps), rows, k))
+
+
+def dot_side(tau: ArrayLike, exponent: float) -> NDArray[np.float64]:
+    """Side of a cell's opaque square, as a fraction of the cell's, that passes transmission ``tau`` through
+    EEVEE's filtered soft shadow of ``exponent`` k (``halftone_exponent``): the cell is opened to
+    ``tau ** (1 / k)``, so ``sqrt(1 - tau ** (1 / k))`` (what the shell's geometry nodes compute).
+
+    >>> dot_side([0.0, 0.5, 1.0, 2.0], 1.0).round(4).tolist()
+    [1.0, 0.7071, 0.0, 0.0]
+    """
+    if not np.isfinite(exponent) or exponent <= 0.0:
+        raise ParameterError(f"the halftone exponent must be a positive number, got {exponent!r}")
     t = np.clip(np.asarray(tau, dtype=np.float64), 0.0, 1.0)
-    return np.sqrt(HALFTONE_GAIN * (1.0 - t))
+    return np.sqrt(1.0 - t ** (1.0 / exponent))
 
 
 def halftone_cells(layout: CubeLayout, cells: int, seed: int = 0) -> tuple[NDArray[np.float64], NDArray[np.int64],

@@ -4,7 +4,8 @@ The shell mesh (``ldrm_addon.shell.halftone_cells``) is a cube of separate cell 
 (face attribute ``ldrm_uv``) and a pivot (``ldrm_pivot``). Per frame this group reads the map file that the light
 tree plays on that frame (the same image, and the same frame mapping as ``projection.configure_projection``),
 takes each cell's transmission ``tau = Y / peak`` and scales the cell about its pivot to the side
-``sqrt(HALFTONE_GAIN (1 - tau))`` (``ldrm_addon.shell.dot_side``). No Python runs at render time and no driver
+``sqrt(1 - tau ** (1 / k))`` (``ldrm_addon.shell.dot_side``: EEVEE's filtered soft shadow passes about
+``x ** k`` of a halftone of open fraction ``x``). No Python runs at render time and no driver
 is used: the frame comes from the Scene Time node, the constants are node values written here.
 
 Each light gets its own group (it holds the light's image and peak); it is rebuilt in place by every
@@ -15,12 +16,14 @@ from __future__ import annotations
 
 import bpy
 
-from ..ldrm_addon.shell import HALFTONE_GAIN, LUMA
+from ..ldrm_addon.shell import LUMA
 from .projection import ProjectionLayout
 
 GROUP = "LDRM Halftone Shell"
 UV_ATTR, PIVOT_ATTR = "ldrm_uv", "ldrm_pivot"
 OWNER_KEY = "ldrm_light"
+N_OPEN = "LDRM Open"        # the Power node opening tau to tau ** (1 / k)
+EXPONENT_KEY = "ldrm_exponent"  # on the group: the k it was built with
 
 
 def ensure_group(existing: bpy.types.NodeTree | None, label: str) -> bpy.types.NodeTree:
@@ -39,8 +42,14 @@ def _interface(tree) -> None:
         tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
 
 
+def set_exponent(tree: bpy.types.NodeTree, exponent: float) -> None:
+    """Give the group EEVEE's response exponent k (a node value: the scene's shadow step count changed)."""
+    tree.nodes[N_OPEN].inputs[1].default_value = 1.0 / exponent
+    tree[EXPONENT_KEY] = float(exponent)
+
+
 def configure_halftone(tree: bpy.types.NodeTree, image: bpy.types.Image, layout: ProjectionLayout,
-                       interpolation: str, peak: float) -> None:
+                       interpolation: str, peak: float, exponent: float) -> None:
     """(Re)build ``tree``: scene frame -> the file the light tree shows -> each cell's transmission -> its
     square's size. ``layout`` is :func:`projection.read_projection` of the light's projection group."""
     _interface(tree)
@@ -89,8 +98,10 @@ def configure_halftone(tree: bpy.types.NodeTree, image: bpy.types.Image, layout:
     links.new(tex.outputs["Color"], luma.inputs[0])
     luma.inputs[1].default_value = tuple(float(c) for c in LUMA)
     tau = math("MULTIPLY", luma.outputs["Value"], 1.0 / peak, clamp=True)
-    # the square's side (ldrm_addon.shell.dot_side): opaque area HALFTONE_GAIN (1 - tau) of the cell
-    side = math("SQRT", math("MULTIPLY_ADD", tau, -HALFTONE_GAIN, HALFTONE_GAIN))
+    # the square's side (ldrm_addon.shell.dot_side): the cell open to tau ** (1 / k), opaque the rest
+    opened = math("POWER", tau, 1.0)
+    opened.node.name = opened.node.label = N_OPEN
+    side = math("SQRT", math("SUBTRACT", 1.0, opened))
     pivot = new("GeometryNodeInputNamedAttribute", data_type="FLOAT_VECTOR")
     pivot.inputs["Name"].default_value = PIVOT_ATTR
     scale = new("GeometryNodeScaleElements", domain="FACE")
@@ -103,3 +114,4 @@ def configure_halftone(tree: bpy.types.NodeTree, image: bpy.types.Image, layout:
     links.new(pivot.outputs["Attribute"], scale.inputs["Center"])
     gout = new("NodeGroupOutput")
     links.new(scale.outputs["Geometry"], gout.inputs["Geometry"])
+    set_exponent(tree, exponent)

@@ -37,7 +37,8 @@ from ..ldrm_addon.cubemap import CubeLayout
 from ..ldrm_addon.errors import BakeIOError
 from ..ldrm_addon.imageio import read_image
 from ..ldrm_addon.shell import (LUMA, ShellLevels, film_pixel_radius, halftone_cell_count, halftone_cells,
-                                 shell_levels, shell_mesh, twin_resolution_limit, uses_halftone)
+                                 halftone_exponent, shell_levels, shell_mesh, twin_resolution_limit,
+                                 uses_halftone)
 from ..node_groups import halftone, projection
 
 SHELL_TAG = "ldrm_eevee_shell"   # on managed twin / shell objects and their data: "twin" or "shell"
@@ -52,6 +53,7 @@ SHELL_MAX = 1.0
 CORNER = 3.0 ** 0.5  # a cube corner is this far out per unit half-size
 KIND_KEY = "ldrm_shell_kind"  # on twin light data and shell meshes: "halftone" or "transparent"
 MODIFIER = "LDRM Halftone"     # the halftone shell's geometry nodes modifier
+HALF_KEY = "ldrm_shell_half"   # on twin light data: the shell's half-size it was built with
 TWIN_LIMIT = "ldrm_resolution_limit"  # on twin light data: the shadow resolution limit the view asks for (0: none)
 VIEW_KEY = "ldrm_view_key"            # on twin light data: the camera, resolution and light positions it came from
 VIEW_SPACING_DEG = 10.0  # rays from the light to find where it lands in view (410 a position)
@@ -236,15 +238,25 @@ def _place(ob, seen: frozenset = frozenset()) -> list:
 
 def view_key(scene, users) -> str:
     """What :func:`resolution_limit` depends on, as text: the camera, the render resolution and range, and
-    where the light's users are; frame-independent, so that a moving camera or light does not look changed on
+    where the light's users are (and the scene's shadow step count, which the halftone's exponent follows); frame-independent, so that a moving camera or light does not look changed on
     every frame (animated objects by their animation, :func:`_place`)."""
     r, cam = scene.render, scene.camera
     parts = [r.resolution_x, r.resolution_y, r.resolution_percentage, r.pixel_aspect_x, r.pixel_aspect_y,
-             scene.frame_start, scene.frame_end]
+             scene.frame_start, scene.frame_end, scene.eevee.shadow_step_count]
     if cam is not None and cam.type == "CAMERA":
         parts += [cam.name, _state(cam.data, _CAMERA_PATHS), _place(cam)]
     parts += [_place(u) for u in users]
     return repr(parts)
+
+
+def kind_changed(light, scene) -> bool:
+    """True when ``light``'s shell is of the other kind than its radius and the scene's shadow step count now ask
+    for (``uses_halftone``; Paper Settings changes the step count): the shell must be rebuilt."""
+    twins = [o.data for o in managed(light.ldrm.eevee_collection) if o.type == "LIGHT"]
+    if not twins or HALF_KEY not in twins[0]:
+        return False
+    soft = uses_halftone(light.shadow_soft_size, float(twins[0][HALF_KEY]), scene.eevee.shadow_step_count)
+    return twins[0].get(KIND_KEY) != ("halftone" if soft else "transparent")
 
 
 def view_changed(light, scene) -> bool:
@@ -312,7 +324,11 @@ def _shell_mesh_data(light, layout: CubeLayout, half: float, halftone_shell: boo
     return me
 
 
-def _halftone_group(light, peak: float) -> bpy.types.NodeTree:
+def _exponent(light, scene) -> float:
+    return halftone_exponent(light.shadow_soft_size, scene.eevee.shadow_step_count)
+
+
+def _halftone_group(light, scene, peak: float) -> bpy.types.NodeTree:
     """The light's halftone geometry nodes group, playing the same file on every frame as its light tree."""
     src = light.ldrm.projection.nodes[projection.N_MAP]
     name = f"{halftone.GROUP} ({light.name})"
@@ -322,7 +338,7 @@ def _halftone_group(light, peak: float) -> bpy.types.NodeTree:
     tree = halftone.ensure_group(existing, light.name)
     tree[halftone.OWNER_KEY] = light.name
     halftone.configure_halftone(tree, src.image, projection.read_projection(light.ldrm.projection),
-                                src.interpolation, peak)
+                                src.interpolation, peak, _exponent(light, scene))
     return tree
 
 
@@ -398,8 +414,9 @@ def build(light, scene, coll, users: list, frames: list[int], rgb: np.ndarray, l
     twin = bpy.data.lights.new(f"LDRM EEVEE {light.name}", "POINT")
     twin[SHELL_TAG] = "twin"
     half = half_size(light, scene, users)
-    soft = uses_halftone(light.shadow_soft_size, half)
+    soft = uses_halftone(light.shadow_soft_size, half, scene.eevee.shadow_step_count)
     twin[KIND_KEY] = "halftone" if soft else "transparent"
+    twin[HALF_KEY] = half
     twin.energy, twin.color = float(e[0]), tuple(c[0])
     twin[TWIN_LIMIT] = resolution_limit(scene, users)
     twin[VIEW_KEY] = view_key(scene, users)
@@ -417,7 +434,7 @@ def build(light, scene, coll, users: list, frames: list[int], rgb: np.ndarray, l
             compat.write_keys(twin, "color", ch, fr, c[:, ch], "CONSTANT", group="LDRM EEVEE", action=action)
     mesh = _shell_mesh_data(light, layout, half, soft)
     mesh.materials.append(_material(light, lv.peak, soft))
-    group = _halftone_group(light, lv.peak) if soft else None
+    group = _halftone_group(light, scene, lv.peak) if soft else None
     for parent in users:
         t = bpy.data.objects.new(f"LDRM EEVEE {parent.name}", twin)
         s = bpy.data.objects.new(f"LDRM Shell {parent.name}", mesh)
@@ -469,6 +486,10 @@ def refresh_view(light, scene) -> bool:
     for t in twins:
         t[TWIN_LIMIT], t[VIEW_KEY] = limit, key
         sync_twin(t, light)
+    for o in managed(light.ldrm.eevee_collection):  # the halftone's response follows the shadow step count
+        for m in o.modifiers:
+            if m.type == "NODES" and m.node_group is not None and halftone.N_OPEN in m.node_group.nodes:
+                halftone.set_exponent(m.node_group, _exponent(light, scene))
     return True
 
 

@@ -47,10 +47,11 @@ def _built_method(light) -> str | None:
     return "SPOTS" if eevee.cluster_spots(light) else None
 
 
-def needs_refit(light) -> bool:
+def needs_refit(light, scene=None) -> bool:
     """True when ``light``'s helpers must be rebuilt, not only re-synced: its power or method changed, the spot
     count, an object started or stopped using the light (a linked duplicate), or, for the shell, the radius or
-    shadow clip start (its size follows them)."""
+    shadow clip start (its size follows them) or, in ``scene``, the shadow step count asks for the other kind of
+    shell (``eevee_shell.kind_changed``)."""
     s = light.ldrm
     built = _built_method(light)
     if eevee.is_stale(light) or built != eevee.method_of(light):
@@ -61,7 +62,9 @@ def needs_refit(light) -> bool:
     helpers = eevee_shell.managed(s.eevee_collection)
     # the shell's size follows the radius and the shadow clip start (eevee_shell.half_size), which the twin copies
     sized = {(o.data.shadow_soft_size, o.data.shadow_buffer_clip_start) for o in helpers if o.type == "LIGHT"}
-    return len(helpers) != 2 * users or sized != {(light.shadow_soft_size, light.shadow_buffer_clip_start)}
+    if len(helpers) != 2 * users or sized != {(light.shadow_soft_size, light.shadow_buffer_clip_start)}:
+        return True
+    return scene is not None and eevee_shell.kind_changed(light, scene)
 
 
 def update_scene(scene) -> list[tuple[str, str]]:
@@ -70,23 +73,22 @@ def update_scene(scene) -> list[tuple[str, str]]:
     "refit", "settings", "view", or "failed: <why>" (a light whose map cannot be read keeps its helpers; the
     others are still updated)."""
     done, seen = [], set()
-    for obj in scene.objects:
-        light = obj.data if obj.type == "LIGHT" else None
-        if light is None or light in seen or light.type != "POINT":
-            continue
-        seen.add(light)
+    # the lights first: a re-fit replaces helper objects, so scene.objects must not be walked while it runs
+    lights = [la for la in dict.fromkeys(o.data for o in scene.objects if o.type == "LIGHT" and o.data is not None)
+              if la.type == "POINT"]
+    seen.update(lights)
+    for light in [la for la in lights if la.ldrm.enabled and la.ldrm.eevee_active]:  # not the helpers
         s = light.ldrm
-        if not (s.enabled and s.eevee_active):
-            continue
         try:
-            if needs_refit(light):
+            if needs_refit(light, scene):
                 if eevee.refresh(light, scene):
                     done.append((light.name, "refit"))
-            elif eevee.settings_changed(light):
-                eevee.sync_spot_settings(light)
-                done.append((light.name, "settings"))
-            elif eevee_shell.refresh_view(light, scene):
-                done.append((light.name, "view"))
+            else:  # both, when both changed: the next render must not wait for another pass
+                if eevee.settings_changed(light):
+                    eevee.sync_spot_settings(light)
+                    done.append((light.name, "settings"))
+                if eevee_shell.refresh_view(light, scene):
+                    done.append((light.name, "view"))
         except LdrmError as exc:  # e.g. a map file deleted since: the panel's Update button reports it too
             done.append((light.name, f"failed: {exc}"))
         if show_for_engine(light, scene):  # after a re-fit, which shows the helpers (eevee.on_ldrm_toggled)

@@ -29,8 +29,8 @@ FIDELITY_SIZE, FIDELITY_SUPERSAMPLE = 32, 4
 # EEVEE's and Cycles' plain lights agree to 0.2 % here).
 MEAN_RATIO_TOL = 0.03
 # A soft light (radius 6 cm) gets the halftone shell under filtered soft shadows (ldrm_addon/shell.py,
-# HALFTONE_GAIN): no stochastic transparency, so few samples; the gain is a fit of EEVEE's response, so the mean
-# is looser.
+# HALFTONE_EXPONENT): no stochastic transparency, so few samples; the exponent is a fit of EEVEE's response, so
+# the mean is looser.
 HALFTONE_SAMPLES = 4
 HALFTONE_MEAN_TOL = 0.08
 
@@ -162,7 +162,7 @@ def test_soft_light_wall_pattern_matches_cycles_through_the_halftone(ldrm, tmp_p
 
 def test_a_soft_light_gets_a_halftone_shell_sized_by_each_frames_map(ldrm, tmp_path):
     from ldrm_addon.imageio import read_image
-    from ldrm_addon.shell import HALFTONE_GAIN, transmission
+    from ldrm_addon.shell import halftone_exponent, transmission
 
     scene, obj = _baked_light(tmp_path, frames=(1, 3))
     obj.data.shadow_soft_size = 0.06
@@ -198,13 +198,45 @@ def test_a_soft_light_gets_a_halftone_shell_sized_by_each_frames_map(ldrm, tmp_p
         ev = shell.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
         area = np.empty(len(ev.polygons))
         ev.polygons.foreach_get("area", area)
-        want = HALFTONE_GAIN * (1.0 - transmission(read_image(path), peak)[ty, tx])
+        k = halftone_exponent(0.06, scene.eevee.shadow_step_count)
+        want = 1.0 - transmission(read_image(path), peak)[ty, tx] ** (1.0 / k)
         # float32 geometry and luminance: 1e-5 of a cell's area
         np.testing.assert_allclose(area / full, want, atol=1e-5)
         got.append(area / full)
     assert np.abs(got[0] - got[2]).max() > 0.01  # each frame its own map
+    # the scene's shadow step count changes EEVEE's response: the next render's check gives the new exponent
+    group = shell.modifiers[0].node_group
+    scene.eevee.shadow_step_count = 16
+    assert ldrm.operators.eevee_shell.refresh_view(obj.data, scene)
+    assert group["ldrm_exponent"] == pytest.approx(halftone_exponent(0.06, 16))
+    assert halftone_exponent(0.06, 16) != pytest.approx(halftone_exponent(0.06, 6))
     assert bpy.ops.ldrm.eevee_disable() == {"FINISHED"}
     assert _counts() | {"meshes": len(bpy.data.meshes)} == before
+
+
+def test_the_shell_kind_follows_the_scenes_shadow_step_count(ldrm, tmp_path):
+    """At 16 shadow steps (Paper Settings MEDIUM / HIGH) EEVEE passes nearly all of a 10 cm light's halftone
+    (ldrm_addon.shell.HALFTONE_MIN_EXPONENT), so the light gets the transparent shell, by the next render."""
+    scene, obj = _baked_light(tmp_path, frames=(1, 1))
+    obj.data.shadow_soft_size = 0.10
+    bh.select_only(obj)
+    assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
+    watch = ldrm.operators.eevee_watch
+
+    def kind():
+        parts = _managed(obj)
+        return (parts["twin"].data.get("ldrm_shell_kind"), parts["twin"].data.use_shadow_jitter,
+                parts["shell"].data.materials[0].use_transparent_shadow, len(parts["shell"].modifiers))
+
+    assert kind() == ("halftone", False, False, 1)
+    assert watch.update_scene(scene) == []  # nothing changed: nothing done
+    scene.eevee.shadow_step_count = 16
+    assert (obj.data.name, "refit") in watch.update_scene(scene)
+    assert kind() == ("transparent", True, True, 0)
+    assert not any(g.bl_idname == "GeometryNodeTree" for g in bpy.data.node_groups)  # nothing left behind
+    scene.eevee.shadow_step_count = 6
+    assert (obj.data.name, "refit") in watch.update_scene(scene)
+    assert kind() == ("halftone", False, False, 1)
 
 
 def test_rebake_with_a_new_seed_shows_the_new_map_in_eevee(ldrm, tmp_path):

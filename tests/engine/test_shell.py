@@ -6,8 +6,8 @@ import pytest
 
 from ldrm_addon.cubemap import FACE_NAMES, CubeLayout
 from ldrm_addon.errors import ParameterError
-from ldrm_addon.shell import (BLACK, HALFTONE_GAIN, HALFTONE_MIN_BLUR, LUMA, TWIN_TEXEL_PIXELS, dot_side,
-                              film_pixel_radius, halftone_cell_count, halftone_cells, shell_levels, shell_mesh,
+from ldrm_addon.shell import (BLACK, HALFTONE_EXPONENT, HALFTONE_MIN_BLUR, HALFTONE_RADII, LUMA, TWIN_TEXEL_PIXELS, dot_side,
+                              film_pixel_radius, halftone_cell_count, halftone_cells, halftone_exponent, shell_levels, shell_mesh,
                               transmission, twin_resolution_limit, uses_halftone)
 
 # Interpolating the corner UVs is the rasteriser's job; on a plane face it reproduces the lookup up to rounding.
@@ -166,12 +166,33 @@ def test_halftone_cells_are_outward_separate_quads_with_a_pivot_inside():
     assert all(np.array_equal(x, y) for x, y in zip((v, q, uv, pivot), again))
 
 
-def test_dot_side_passes_the_transmission_through_the_calibrated_gain():
+@pytest.mark.parametrize("k", [0.6, 1.0, 1.53, 1.83])
+def test_dot_side_opens_the_cell_so_that_eevee_passes_tau(k):
     tau = np.linspace(0.0, 1.0, 11)
-    side = dot_side(tau)
-    np.testing.assert_allclose(side ** 2, HALFTONE_GAIN * (1.0 - tau), atol=1e-15)
-    assert np.all(np.isfinite(dot_side([-1.0, 2.0, 0.5])))
-    assert dot_side([-1.0])[0] == pytest.approx(np.sqrt(HALFTONE_GAIN)) and dot_side([2.0])[0] == 0.0
+    open_fraction = 1.0 - dot_side(tau, k) ** 2
+    np.testing.assert_allclose(open_fraction ** k, tau, atol=1e-12)  # EEVEE passes open ** k = tau
+    side = dot_side([-1.0, 2.0, 0.5, np.inf], k)
+    assert np.all(np.isfinite(side)) and side[0] == 1.0 and side[1] == 0.0 and side[3] == 0.0
+    with pytest.raises(ParameterError, match="exponent must be a positive number"):
+        dot_side(tau, 0.0)
+
+
+def test_halftone_exponent_follows_the_measured_table():
+    for row, ks in HALFTONE_EXPONENT.items():
+        assert len(ks) == len(HALFTONE_RADII)
+        for r, k in zip(HALFTONE_RADII, ks):
+            assert halftone_exponent(r, row) == pytest.approx(k)
+    # interpolated between radii and step counts, held beyond them
+    lo, hi = sorted(HALFTONE_EXPONENT)[0], sorted(HALFTONE_EXPONENT)[-1]
+    mid = halftone_exponent(0.045, lo)
+    assert min(HALFTONE_EXPONENT[lo][1:3]) <= mid <= max(HALFTONE_EXPONENT[lo][1:3])
+    assert halftone_exponent(0.0, lo) == HALFTONE_EXPONENT[lo][0] and halftone_exponent(5.0, hi) == HALFTONE_EXPONENT[hi][-1]
+    assert halftone_exponent(0.06, 1) == halftone_exponent(0.06, lo)
+    assert halftone_exponent(0.06, (lo + hi) // 2) == pytest.approx(
+        np.interp((lo + hi) // 2, [lo, hi], [halftone_exponent(0.06, lo), halftone_exponent(0.06, hi)]))
+    for bad in (-0.01, np.nan):
+        with pytest.raises(ParameterError, match="radius must be a number"):
+            halftone_exponent(bad, 6)
 
 
 def test_halftone_only_for_lights_whose_penumbra_spans_cells():
