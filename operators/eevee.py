@@ -3,9 +3,10 @@
 Two methods, chosen per light (``ldrm.eevee_method``):
 
 * **Shadow Shell** (default, operators/eevee_shell.py): one EEVEE-only twin point light inside a cube whose
-  transparent shadow is the map's brightness, playing the very image sequence the Cycles light tree plays. Two
-  helper objects a light; about 2.5-3x a plain light's EEVEE time with 8 lights (measured, not understood in
-  detail); the pattern is exact, its colour the map's mean, and it is grainy below about 32-64 samples.
+  shadow is the map's brightness, playing the very image sequence the Cycles light tree plays. Two helper
+  objects a light; the colour is the map's mean. A soft light's cube is an opaque halftone sized per frame by
+  geometry nodes (1.07x a plain light's EEVEE time with 8 lights of 6 cm); a hard light's is a transparent
+  shadow (1.49x, exact pattern, grainy below about 32-64 samples; docs/paper_parameters.md).
 * **Spot Cluster**: spots at the light's centre whose energies and colours are keyframed per frame from
   :class:`ldrm_addon.cluster.ClusterFit` fits of the map files. Smooth at one sample and coloured per direction,
   but 5-8x a plain light and about 130 objects a light.

@@ -252,10 +252,14 @@ def view_key(scene, users) -> str:
 def kind_changed(light, scene) -> bool:
     """True when ``light``'s shell is of the other kind than its radius and the scene's shadow step count now ask
     for (``uses_halftone``; Paper Settings changes the step count): the shell must be rebuilt."""
+    from .eevee import _users
+
     twins = [o.data for o in managed(light.ldrm.eevee_collection) if o.type == "LIGHT"]
-    if not twins or HALF_KEY not in twins[0]:
+    if not twins:
         return False
-    soft = uses_halftone(light.shadow_soft_size, float(twins[0][HALF_KEY]), scene.eevee.shadow_step_count)
+    # a shell built before the halftone existed has no half-size on its twin: it gets the kind it asks for now
+    half = float(twins[0][HALF_KEY]) if HALF_KEY in twins[0] else half_size(light, scene, _users(light))
+    soft = uses_halftone(light.shadow_soft_size, half, scene.eevee.shadow_step_count)
     return twins[0].get(KIND_KEY) != ("halftone" if soft else "transparent")
 
 

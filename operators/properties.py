@@ -84,10 +84,10 @@ class LdrmLightSettings(bpy.types.PropertyGroup):
         "eevee_method": EnumProperty(
             name="EEVEE Method", default="SHELL",
             items=(("SHELL", "Shadow Shell",
-                    "One EEVEE point light inside a cube whose transparent shadow is the map: the map's exact "
-                    "brightness pattern in its mean colour, about 1.5-1.7x a plain light's render time (its "
-                    "shadow detail follows the camera); grainy below about 64 render samples (needs the "
-                    "light's shadow)"),
+                    "One EEVEE point light inside a cube whose shadow is the map's brightness pattern, in its "
+                    "mean colour. A light with a radius gets an opaque halftone cube (about 1.1x a plain "
+                    "light's render time, a fine static grain); a hard light a transparent one (about 1.5x, "
+                    "grainy below about 64 render samples). Needs the light's shadow"),
                    ("SPOTS", "Spot Cluster",
                     "Spot lights fitted to the map: smooth at few samples and colour per direction, but 5-8x a "
                     "plain light's render time and about 130 objects a light")),

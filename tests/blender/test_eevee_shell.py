@@ -237,6 +237,12 @@ def test_the_shell_kind_follows_the_scenes_shadow_step_count(ldrm, tmp_path):
     scene.eevee.shadow_step_count = 6
     assert (obj.data.name, "refit") in watch.update_scene(scene)
     assert kind() == ("halftone", False, False, 1)
+    # a file saved before the halftone existed (its twin has neither key) gets the halftone by the next render
+    twin = _managed(obj)["twin"].data
+    del twin["ldrm_shell_kind"], twin["ldrm_shell_half"]
+    assert (obj.data.name, "refit") in watch.update_scene(scene)
+    assert kind() == ("halftone", False, False, 1)
+    assert watch.update_scene(scene) == []
 
 
 def test_rebake_with_a_new_seed_shows_the_new_map_in_eevee(ldrm, tmp_path):
