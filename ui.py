@@ -88,6 +88,8 @@ class DATA_PT_ldrm_eevee(_LightPanel, bpy.types.Panel):
         layout.prop(s, "eevee_method")
         if s.eevee_method == "SPOTS":
             layout.prop(s, "eevee_spots")
+        else:
+            layout.prop(s, "eevee_halftone")
         row = layout.row(align=True)
         row.operator("ldrm.eevee_enable", icon="LIGHT_SPOT",
                      text="Update EEVEE" if s.eevee_active else "Set Up EEVEE")

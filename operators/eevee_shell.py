@@ -250,8 +250,9 @@ def view_key(scene, users) -> str:
 
 
 def kind_changed(light, scene) -> bool:
-    """True when ``light``'s shell is of the other kind than its radius and the scene's shadow step count now ask
-    for (``uses_halftone``; Paper Settings changes the step count): the shell must be rebuilt."""
+    """True when ``light``'s shell is of the other kind than its radius, its *Halftone Shell* setting and the
+    scene's shadow step count now ask for (``uses_halftone``; Paper Settings changes the step count): the shell
+    must be rebuilt."""
     from .eevee import _users
 
     twins = [o.data for o in managed(light.ldrm.eevee_collection) if o.type == "LIGHT"]
@@ -259,7 +260,7 @@ def kind_changed(light, scene) -> bool:
         return False
     # a shell built before the halftone existed has no half-size on its twin: it gets the kind it asks for now
     half = float(twins[0][HALF_KEY]) if HALF_KEY in twins[0] else half_size(light, scene, _users(light))
-    soft = uses_halftone(light.shadow_soft_size, half, scene.eevee.shadow_step_count)
+    soft = light.ldrm.eevee_halftone and uses_halftone(light.shadow_soft_size, half, scene.eevee.shadow_step_count)
     return twins[0].get(KIND_KEY) != ("halftone" if soft else "transparent")
 
 
@@ -418,7 +419,7 @@ def build(light, scene, coll, users: list, frames: list[int], rgb: np.ndarray, l
     twin = bpy.data.lights.new(f"LDRM EEVEE {light.name}", "POINT")
     twin[SHELL_TAG] = "twin"
     half = half_size(light, scene, users)
-    soft = uses_halftone(light.shadow_soft_size, half, scene.eevee.shadow_step_count)
+    soft = light.ldrm.eevee_halftone and uses_halftone(light.shadow_soft_size, half, scene.eevee.shadow_step_count)
     twin[KIND_KEY] = "halftone" if soft else "transparent"
     twin[HALF_KEY] = half
     twin.energy, twin.color = float(e[0]), tuple(c[0])

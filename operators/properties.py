@@ -92,6 +92,12 @@ class LdrmLightSettings(bpy.types.PropertyGroup):
                     "Spot lights fitted to the map: smooth at few samples and colour per direction, but 5-8x a "
                     "plain light's render time and about 130 objects a light")),
             description="How EEVEE, which ignores light node trees, shows this light's map"),
+        "eevee_halftone": BoolProperty(
+            name="Halftone Shell", default=True,
+            description="Shadow Shell of a light with a radius: an opaque halftone cube that EEVEE draws once a "
+                        "frame (about 1.1x a plain light's render time, a fine static grain, and near a wall a "
+                        "faint brighter X along the cube's diagonals). Off: the transparent shell, the exact "
+                        "pattern at about 1.5-1.9x. Hard lights always get the transparent one"),
         "eevee_spots": IntProperty(
             name="EEVEE Spots", default=DEFAULT_COUNT, min=8, max=MAX_COUNT, soft_min=32, soft_max=256,
             description="Spot lights that show this light's map in EEVEE (Spot Cluster method). More spots keep "

@@ -237,6 +237,13 @@ def test_the_shell_kind_follows_the_scenes_shadow_step_count(ldrm, tmp_path):
     scene.eevee.shadow_step_count = 6
     assert (obj.data.name, "refit") in watch.update_scene(scene)
     assert kind() == ("halftone", False, False, 1)
+    # the artist prefers the exact transparent shell (Halftone Shell off), and back
+    obj.data.ldrm.eevee_halftone = False
+    assert (obj.data.name, "refit") in watch.update_scene(scene)
+    assert kind() == ("transparent", True, True, 0)
+    obj.data.ldrm.eevee_halftone = True
+    assert (obj.data.name, "refit") in watch.update_scene(scene)
+    assert kind() == ("halftone", False, False, 1)
     # a file saved before the halftone existed (its twin has neither key) gets the halftone by the next render
     twin = _managed(obj)["twin"].data
     del twin["ldrm_shell_kind"], twin["ldrm_shell_half"]
