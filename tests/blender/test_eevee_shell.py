@@ -252,8 +252,9 @@ def test_the_shell_kind_follows_the_scenes_shadow_step_count(ldrm, tmp_path):
     assert watch.update_scene(scene) == []
 
 
-def test_rebake_with_a_new_seed_shows_the_new_map_in_eevee(ldrm, tmp_path):
-    scene, obj = _room(tmp_path)
+@pytest.mark.parametrize("radius", [0.0, 0.06])  # the transparent shell, the halftone shell
+def test_rebake_with_a_new_seed_shows_the_new_map_in_eevee(ldrm, tmp_path, radius):
+    scene, obj = _room(tmp_path, radius)
     assert bpy.ops.ldrm.bake() == {"FINISHED"}
     assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
     eevee_settings(scene, res=(48, 48), samples=1)
