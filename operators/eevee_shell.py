@@ -1,19 +1,21 @@
-"""EEVEE's default LDRM path: one EEVEE-only point light inside a cube whose transparent shadow is the map.
+"""EEVEE's default LDRM path: one EEVEE-only point light inside a cube whose shadow is the map.
 
 ``ldrm_addon/shell.py`` explains the idea (the paper's box around the light, built literally). Per LDRM light:
 
 * a *twin* point light (EEVEE only: its light node tree's strength is 0, so Cycles adds nothing for it, the same
   trick as the spot cluster) with the point light's shadow settings, keyed per frame to ``power x peak`` in the
-  map's mean colour; jittered soft shadows with no over-blur, because the filtered soft shadow darkens partial
-  transparency (measured: 50 % transmission showed as 32 % filtered, 49 % jittered) and jitter measured no dearer
-  here (8 lights: 3.54x a plain light with it, 3.69x without, one run);
+  map's mean colour. Under the transparent shell: jittered soft shadows with no over-blur, because the filtered
+  soft shadow darkens partial transparency (measured: 50 % transmission showed as 32 % filtered, 49 % jittered)
+  and jitter measured no dearer there (8 lights: 3.54x a plain light with it, 3.69x without, one run). Under the
+  halftone: filtered soft shadows (jitter would redraw every page every sample), the cells opened for EEVEE's
+  response (``ldrm_addon.shell.halftone_exponent``);
 * a *shell* cube around it, seen only by shadows. For a hard light (``uses_halftone`` false: radius under a
   tenth of the shell's half-size) six UV-mapped quads whose EEVEE material passes ``Y(map) / peak`` through the
   same image (and image user: frame mapping) the light tree plays. For a soft light an opaque *halftone*: every
   face split into cells, each an opaque square sized per frame from the same image by a geometry nodes modifier
   (node_groups/halftone.py), under a twin with filtered soft shadows, so EEVEE draws its shadow pages once a
-  frame instead of every sample (8 lights of 6 cm: 1.04-1.15x a plain light against 1.7-1.9x; issue 13, tenth
-  session). Either way the Cycles output is a plain Transparent BSDF, so Cycles renders exactly as without it;
+  frame instead of every sample (8 lights of 6 cm: 1.07x a plain light against 1.7-1.9x; issue 13, tenth
+  session; the light's *Halftone Shell* setting off keeps the transparent shell). Either way the Cycles output is a plain Transparent BSDF, so Cycles renders exactly as without it;
 * shadow linking: every twin ignores the other lights' shells (EEVEE honours blocker collections; measured);
 * shadow detail from the view: EEVEE redraws a transparent caster's shadow pages every sample, so the twin's
   shadow map costs samples x pages. Its resolution limit (:func:`resolution_limit`) lets a shadow texel cover up
