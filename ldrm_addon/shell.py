@@ -27,9 +27,10 @@ from numpy.typing import ArrayLike, NDArray
 from .cubemap import FACE_BASIS, FACE_NAMES, CubeLayout
 from .errors import ParameterError
 
-__all__ = ["HALFTONE_EXPONENT", "HALFTONE_MAX_CELLS", "HALFTONE_MIN_EXPONENT", "HALFTONE_MIN_BLUR", "LUMA", "TWIN_TEXEL_PIXELS", "ShellLevels",
-           "dot_side", "film_pixel_radius", "halftone_cells", "halftone_cell_count", "halftone_exponent", "shell_levels", "shell_mesh",
-           "transmission", "twin_resolution_limit", "uses_halftone"]
+__all__ = ["HALFTONE_EXPONENT", "HALFTONE_MAX_CELLS", "HALFTONE_MIN_BLUR", "HALFTONE_MIN_EXPONENT", "HALFTONE_RADII",
+           "LUMA", "TWIN_TEXEL_PIXELS", "ShellLevels", "dot_side", "film_pixel_radius", "halftone_cells",
+           "halftone_cell_count", "halftone_exponent", "shell_levels", "shell_mesh", "transmission",
+           "twin_resolution_limit", "uses_halftone"]
 
 # Rec.709 / sRGB luminance weights (the maps are linear Rec.709, manifest "colorspace"): the same weights as the
 # shell material's dot product (operators/eevee_shell.py), so the engine and the shader agree on Y.
@@ -125,8 +126,10 @@ def halftone_exponent(radius: float, steps: int) -> float:
     ``x`` (``HALFTONE_EXPONENT``): interpolated in the light's ``radius`` (held beyond the measured radii) and
     linearly in the scene's shadow step count between the measured 6 and 16 (held beyond them).
 
-    >>> halftone_exponent(0.06, 6), halftone_exponent(1.0, 6), halftone_exponent(0.06, 64) == halftone_exponent(0.06, 16)
-    (1.54, 0.82, True)
+    >>> halftone_exponent(0.06, 6), halftone_exponent(1.0, 6)
+    (1.54, 0.82)
+    >>> halftone_exponent(0.06, 64) == halftone_exponent(0.06, 16)
+    True
     """
     if not np.isfinite(radius) or radius < 0.0:
         raise ParameterError(f"the light radius must be a number >= 0, got {radius!r}")

@@ -15,7 +15,8 @@
   face split into cells, each an opaque square sized per frame from the same image by a geometry nodes modifier
   (node_groups/halftone.py), under a twin with filtered soft shadows, so EEVEE draws its shadow pages once a
   frame instead of every sample (8 lights of 6 cm: 1.07x a plain light against 1.7-1.9x; issue 13, tenth
-  session; the light's *Halftone Shell* setting off keeps the transparent shell). Either way the Cycles output is a plain Transparent BSDF, so Cycles renders exactly as without it;
+  session; the light's *Halftone Shell* setting off keeps the transparent shell). Either way the Cycles output
+  is a plain Transparent BSDF, so Cycles renders exactly as without it;
 * shadow linking: every twin ignores the other lights' shells (EEVEE honours blocker collections; measured);
 * shadow detail from the view: EEVEE redraws a transparent caster's shadow pages every sample, so the twin's
   shadow map costs samples x pages. Its resolution limit (:func:`resolution_limit`) lets a shadow texel cover up
@@ -240,8 +241,9 @@ def _place(ob, seen: frozenset = frozenset()) -> list:
 
 def view_key(scene, users) -> str:
     """What :func:`resolution_limit` depends on, as text: the camera, the render resolution and range, and
-    where the light's users are (and the scene's shadow step count, which the halftone's exponent follows); frame-independent, so that a moving camera or light does not look changed on
-    every frame (animated objects by their animation, :func:`_place`)."""
+    where the light's users are (and the scene's shadow step count, which the halftone's exponent follows);
+    frame-independent, so that a moving camera or light does not look changed on every frame (animated objects
+    by their animation, :func:`_place`)."""
     r, cam = scene.render, scene.camera
     parts = [r.resolution_x, r.resolution_y, r.resolution_percentage, r.pixel_aspect_x, r.pixel_aspect_y,
              scene.frame_start, scene.frame_end, scene.eevee.shadow_step_count]
@@ -262,8 +264,14 @@ def kind_changed(light, scene) -> bool:
         return False
     # a shell built before the halftone existed has no half-size on its twin: it gets the kind it asks for now
     half = float(twins[0][HALF_KEY]) if HALF_KEY in twins[0] else half_size(light, scene, _users(light))
-    soft = light.ldrm.eevee_halftone and uses_halftone(light.shadow_soft_size, half, scene.eevee.shadow_step_count)
-    return twins[0].get(KIND_KEY) != ("halftone" if soft else "transparent")
+    return twins[0].get(KIND_KEY) != ("halftone" if wants_halftone(light, scene, half) else "transparent")
+
+
+def wants_halftone(light, scene, half: float) -> bool:
+    """The halftone shell for ``light`` with a shell of ``half``-size in ``scene``: its *Halftone Shell* setting
+    and ``ldrm_addon.shell.uses_halftone`` of its radius and the scene's shadow step count."""
+    return bool(light.ldrm.eevee_halftone
+                and uses_halftone(light.shadow_soft_size, half, scene.eevee.shadow_step_count))
 
 
 def view_changed(light, scene) -> bool:
@@ -361,52 +369,44 @@ def _material(light, peak: float, halftone_shell: bool = False) -> bpy.types.Mat
         mat[SHELL_TAG] = light.name
     tree = compat.material_tree(mat)
     tree.nodes.clear()
-    if halftone_shell:
-        opaque = tree.nodes.new("ShaderNodeBsdfDiffuse")
-        opaque.inputs["Color"].default_value = (0.0, 0.0, 0.0, 1.0)
-        out_e = tree.nodes.new("ShaderNodeOutputMaterial")
-        out_e.target, out_e.location = "EEVEE", (250, 100)
-        tree.links.new(opaque.outputs[0], out_e.inputs["Surface"])
-        cycles_clear = tree.nodes.new("ShaderNodeBsdfTransparent")
-        out_c = tree.nodes.new("ShaderNodeOutputMaterial")
-        out_c.target, out_c.location = "CYCLES", (250, -150)
-        tree.links.new(cycles_clear.outputs[0], out_c.inputs["Surface"])
-        mat.use_transparent_shadow = False  # an opaque caster: its shadow pages are drawn once a frame
-        mat.surface_render_method = "DITHERED"
-        return mat
-    src = light.ldrm.projection.nodes[projection.N_MAP]
-    tex = tree.nodes.new("ShaderNodeTexImage")  # reads the mesh's UV map: the atlas lookup (shell.py)
-    tex.name = projection.N_MAP
-    tex.location = (-700, 0)
-    tex.image, tex.interpolation, tex.extension = src.image, src.interpolation, src.extension
-    for attr in ("frame_start", "frame_duration", "frame_offset", "use_cyclic", "use_auto_refresh"):
-        setattr(tex.image_user, attr, getattr(src.image_user, attr))
-    luma = tree.nodes.new("ShaderNodeVectorMath")  # Y = the engine's Rec.709 weights (ldrm_addon.shell.LUMA)
-    luma.operation = "DOT_PRODUCT"
-    luma.inputs[1].default_value = tuple(float(c) for c in LUMA)
-    luma.location = (-450, 0)
-    tree.links.new(tex.outputs["Color"], luma.inputs[0])
-    tau = tree.nodes.new("ShaderNodeMath")
-    tau.operation, tau.use_clamp = "MULTIPLY", True
-    tau.inputs[1].default_value = 1.0 / peak
-    tau.location = (-250, 0)
-    tree.links.new(luma.outputs["Value"], tau.inputs[0])
     opaque = tree.nodes.new("ShaderNodeBsdfDiffuse")
     opaque.inputs["Color"].default_value = (0.0, 0.0, 0.0, 1.0)
-    clear = tree.nodes.new("ShaderNodeBsdfTransparent")
-    mix = tree.nodes.new("ShaderNodeMixShader")
-    mix.location = (0, 0)
-    tree.links.new(tau.outputs[0], mix.inputs[0])
-    tree.links.new(opaque.outputs[0], mix.inputs[1])
-    tree.links.new(clear.outputs[0], mix.inputs[2])
+    surface = opaque.outputs[0]
+    if not halftone_shell:  # EEVEE: mix(opaque, transparent, Y(map) / peak)
+        src = light.ldrm.projection.nodes[projection.N_MAP]
+        tex = tree.nodes.new("ShaderNodeTexImage")  # reads the mesh's UV map: the atlas lookup (shell.py)
+        tex.name = projection.N_MAP
+        tex.location = (-700, 0)
+        tex.image, tex.interpolation, tex.extension = src.image, src.interpolation, src.extension
+        for attr in ("frame_start", "frame_duration", "frame_offset", "use_cyclic", "use_auto_refresh"):
+            setattr(tex.image_user, attr, getattr(src.image_user, attr))
+        luma = tree.nodes.new("ShaderNodeVectorMath")  # Y = the engine's Rec.709 weights (ldrm_addon.shell.LUMA)
+        luma.operation = "DOT_PRODUCT"
+        luma.inputs[1].default_value = tuple(float(c) for c in LUMA)
+        luma.location = (-450, 0)
+        tree.links.new(tex.outputs["Color"], luma.inputs[0])
+        tau = tree.nodes.new("ShaderNodeMath")
+        tau.operation, tau.use_clamp = "MULTIPLY", True
+        tau.inputs[1].default_value = 1.0 / peak
+        tau.location = (-250, 0)
+        tree.links.new(luma.outputs["Value"], tau.inputs[0])
+        clear = tree.nodes.new("ShaderNodeBsdfTransparent")
+        mix = tree.nodes.new("ShaderNodeMixShader")
+        mix.location = (0, 0)
+        tree.links.new(tau.outputs[0], mix.inputs[0])
+        tree.links.new(opaque.outputs[0], mix.inputs[1])
+        tree.links.new(clear.outputs[0], mix.inputs[2])
+        surface = mix.outputs[0]
     out_e = tree.nodes.new("ShaderNodeOutputMaterial")
     out_e.target, out_e.location = "EEVEE", (250, 100)
-    tree.links.new(mix.outputs[0], out_e.inputs["Surface"])
+    tree.links.new(surface, out_e.inputs["Surface"])
     cycles_clear = tree.nodes.new("ShaderNodeBsdfTransparent")
     out_c = tree.nodes.new("ShaderNodeOutputMaterial")
     out_c.target, out_c.location = "CYCLES", (250, -150)
     tree.links.new(cycles_clear.outputs[0], out_c.inputs["Surface"])
-    mat.use_transparent_shadow = True
+    # the halftone is an opaque caster (its shadow pages are drawn once a frame); the other shell's shadow is
+    # its transparency
+    mat.use_transparent_shadow = not halftone_shell
     mat.surface_render_method = "DITHERED"
     return mat
 
@@ -421,7 +421,7 @@ def build(light, scene, coll, users: list, frames: list[int], rgb: np.ndarray, l
     twin = bpy.data.lights.new(f"LDRM EEVEE {light.name}", "POINT")
     twin[SHELL_TAG] = "twin"
     half = half_size(light, scene, users)
-    soft = light.ldrm.eevee_halftone and uses_halftone(light.shadow_soft_size, half, scene.eevee.shadow_step_count)
+    soft = wants_halftone(light, scene, half)
     twin[KIND_KEY] = "halftone" if soft else "transparent"
     twin[HALF_KEY] = half
     twin.energy, twin.color = float(e[0]), tuple(c[0])

@@ -6,9 +6,10 @@ import pytest
 
 from ldrm_addon.cubemap import FACE_NAMES, CubeLayout
 from ldrm_addon.errors import ParameterError
-from ldrm_addon.shell import (BLACK, HALFTONE_EXPONENT, HALFTONE_MIN_BLUR, HALFTONE_RADII, LUMA, TWIN_TEXEL_PIXELS, dot_side,
-                              film_pixel_radius, halftone_cell_count, halftone_cells, halftone_exponent, shell_levels, shell_mesh,
-                              transmission, twin_resolution_limit, uses_halftone)
+from ldrm_addon.shell import (BLACK, HALFTONE_EXPONENT, HALFTONE_MIN_BLUR, HALFTONE_RADII, LUMA,
+                              TWIN_TEXEL_PIXELS, dot_side, film_pixel_radius, halftone_cell_count, halftone_cells,
+                              halftone_exponent, shell_levels, shell_mesh, transmission, twin_resolution_limit,
+                              uses_halftone)
 
 # Interpolating the corner UVs is the rasteriser's job; on a plane face it reproduces the lookup up to rounding.
 UV_TOL = 1e-12
@@ -186,7 +187,8 @@ def test_halftone_exponent_follows_the_measured_table():
     lo, hi = sorted(HALFTONE_EXPONENT)[0], sorted(HALFTONE_EXPONENT)[-1]
     mid = halftone_exponent(0.045, lo)
     assert min(HALFTONE_EXPONENT[lo][1:3]) <= mid <= max(HALFTONE_EXPONENT[lo][1:3])
-    assert halftone_exponent(0.0, lo) == HALFTONE_EXPONENT[lo][0] and halftone_exponent(5.0, hi) == HALFTONE_EXPONENT[hi][-1]
+    assert halftone_exponent(0.0, lo) == HALFTONE_EXPONENT[lo][0]
+    assert halftone_exponent(5.0, hi) == HALFTONE_EXPONENT[hi][-1]
     assert halftone_exponent(0.06, 1) == halftone_exponent(0.06, lo)
     assert halftone_exponent(0.06, (lo + hi) // 2) == pytest.approx(
         np.interp((lo + hi) // 2, [lo, hi], [halftone_exponent(0.06, lo), halftone_exponent(0.06, hi)]))
