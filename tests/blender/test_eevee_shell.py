@@ -204,6 +204,19 @@ def test_a_soft_light_gets_a_halftone_shell_sized_by_each_frames_map(ldrm, tmp_p
         np.testing.assert_allclose(area / full, want, atol=1e-5)
         got.append(area / full)
     assert np.abs(got[0] - got[2]).max() > 0.01  # each frame its own map
+    scene.frame_set(5)  # past the bake: held at its last file, as the light tree holds it
+    ev = shell.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
+    area = np.empty(len(ev.polygons))
+    ev.polygons.foreach_get("area", area)
+    np.testing.assert_allclose(area / full, got[2], atol=1e-6)
+    # a sequence the artist made cyclic in the light tree plays cyclic in the halftone too: frame 4 shows file 1
+    obj.data.ldrm.projection.nodes["LDRM Map"].image_user.use_cyclic = True
+    assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
+    shell = _managed(obj)["shell"]
+    scene.frame_set(4)
+    ev = shell.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
+    ev.polygons.foreach_get("area", area)
+    np.testing.assert_allclose(area / full, got[0], atol=1e-6)
     # the scene's shadow step count changes EEVEE's response: the next render's check gives the new exponent
     group = shell.modifiers[0].node_group
     scene.eevee.shadow_step_count = 16
