@@ -28,9 +28,10 @@ from .cubemap import FACE_BASIS, FACE_NAMES, CubeLayout
 from .errors import ParameterError
 
 __all__ = ["HALFTONE_EXPONENT", "HALFTONE_MAX_CELLS", "HALFTONE_MIN_BLUR", "HALFTONE_MIN_EXPONENT", "HALFTONE_RADII",
-           "LUMA", "TWIN_TEXEL_PIXELS", "ShellLevels", "dot_side", "film_pixel_radius", "halftone_cells",
-           "halftone_cell_count", "halftone_exponent", "shell_levels", "shell_mesh", "transmission",
-           "twin_resolution_limit", "uses_halftone"]
+           "LUMA", "REACH_BLOCKS", "REACH_FAR", "REACH_FLOOR", "REACH_LEAK", "TWIN_TEXEL_PIXELS", "ShellLevels",
+           "cell_reach", "dot_side", "film_pixel_radius", "halftone_cells", "halftone_cell_count",
+           "halftone_exponent", "near_exponent", "reach_blocks", "reach_gain", "shell_levels", "shell_mesh",
+           "transmission", "twin_resolution_limit", "uses_halftone"]
 
 # Rec.709 / sRGB luminance weights (the maps are linear Rec.709, manifest "colorspace"): the same weights as the
 # shell material's dot product (operators/eevee_shell.py), so the engine and the shader agree on Y.
@@ -72,6 +73,92 @@ HALFTONE_MIN_EXPONENT = 0.8
 HALFTONE_RADII = (0.02, 0.03, 0.06, 0.10, 0.15)
 HALFTONE_EXPONENT = {6: (1.83, 1.77, 1.54, 1.20, 0.82),   # k: mean of log(passed) / log(x) at x = 0.5, 0.75, 0.9
                      16: (1.63, 1.41, 0.87, 0.40, 0.25)}
+
+# A receiver close to the shell sees through it more than its open fraction says (issue 13, eleventh session):
+# EEVEE's march towards the light has few steps behind a shell that is near the receiver, so a cell of open
+# fraction x passes about x ** (k g) instead of x ** k, with g falling as the receiver's "reach"
+# rho = (receiver distance) / (shell distance) along the ray, measured in the light's cube (max-norm) metric,
+# comes down to 1. Measured (6 cm light, 6 steps, a wall 30 cm away so the shell is clipped to rho = 1.92 there,
+# each cell opened to x = 0.3 / 0.5 / 0.7 / 0.85 and binned by rho): the fitted k(rho) / k(far) is about
+# 0.23-0.33 at rho 1.9-2.0, 0.39 at 2.15, 0.5 at 2.5, 0.61 at 3, 0.71 at 3.65, 0.8 at 4.5, 0.89 at 5.75, 0.93
+# at 7.5 and 1 from about 10, which g = (1 - A / rho^1.5) / (1 - A / F^1.5) with A = 2, F = 8 follows; below
+# g = 0.45 the response is no power law (cells under x = 0.15 pass nothing), so g stops there (a floor of 0.15
+# made the foot 0.86 of the far wall's level where Cycles has 1.01). On that wall, with the torch map of frame 2,
+# the correction took EEVEE's level near the light's foot (rho < 2, over the far wall's) from 1.41 to 1.14
+# (Cycles: 1.02) and the pattern's correlation with Cycles from 0.77 to 0.95; a uniform halftone of tau = 0.5
+# passes 0.41-0.47 over the whole wall instead of 0.41-0.82. At 16 shadow steps EEVEE's response depends on the
+# reach everywhere (k about 0.2-0.5 below rho = 4, 1.3 at 10, 1.5 at 20): the same correction helps there
+# (correlation 0.55 -> 0.74) but does not fit it. Each cell's opening exponent 1 / k becomes (1 + n) / k with
+# n = 1 / g - 1 (``near_exponent``), found at set-up (and when the light moves) by one ray per block of cells
+# (``reach_blocks``).
+REACH_LEAK = 2.0    # A
+REACH_FAR = 8.0     # F: from this reach on no correction (the exponent table was measured with walls this far)
+REACH_FLOOR = 0.45  # g never below this
+REACH_BLOCKS = 16   # rays per face edge (a block of cells shares its ray)
+
+
+def reach_gain(rho: ArrayLike) -> NDArray[np.float64]:
+    """The factor g on the halftone's exponent k for receivers at reach ``rho`` (see ``REACH_LEAK``): 1 from
+    ``REACH_FAR`` on and where nothing was hit (``inf``), falling to ``REACH_FLOOR`` close to the shell.
+
+    >>> reach_gain([1.0, 2.5, 4.0, 8.0, np.inf]).round(3).tolist()
+    [0.45, 0.542, 0.823, 1.0, 1.0]
+    """
+    r = np.asarray(rho, dtype=np.float64)
+    if np.any(np.isnan(r)) or np.any(r <= 0.0):
+        raise ParameterError("a reach must be a number > 0 (the receiver's distance over the shell's)")
+    with np.errstate(divide="ignore"):
+        g = (1.0 - REACH_LEAK * r ** -1.5) / (1.0 - REACH_LEAK * REACH_FAR ** -1.5)
+    return np.clip(g, REACH_FLOOR, 1.0)
+
+
+def near_exponent(rho: ArrayLike) -> NDArray[np.float32]:
+    """Per cell ``1 / reach_gain(rho) - 1`` (0 for a far receiver, at most ``1 / REACH_FLOOR - 1``): the shell's
+    face attribute ``ldrm_near``; the cell opens to ``tau ** ((1 + near) / k)``. A cell without the attribute
+    (a file from before) reads 0: no correction.
+
+    >>> [round(float(v), 4) for v in near_exponent([1.0, 8.0])]
+    [1.2222, 0.0]
+    """
+    return (1.0 / reach_gain(rho) - 1.0).astype(np.float32)
+
+
+def reach_blocks(centres: ArrayLike, blocks: int = REACH_BLOCKS) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """Group the cells whose ``centres`` (N, 3) lie on the cube of half-size 1 into ``blocks`` x ``blocks``
+    blocks a face. Returns each block's centre on the cube (the ray direction to cast, unnormalised) and each
+    cell's block index, so that one ray a block stands for its cells.
+
+    >>> dirs, index = reach_blocks([[1.0, 0.1, 0.2], [1.0, 0.11, 0.21], [0.3, -1.0, 0.0]], 4)
+    >>> dirs.tolist(), index.tolist()
+    ([[0.25, -1.0, 0.25], [1.0, 0.25, 0.25]], [1, 1, 0])
+    """
+    c = np.asarray(centres, dtype=np.float64).reshape(-1, 3)
+    if not isinstance(blocks, (int, np.integer)) or blocks < 1:
+        raise ParameterError(f"blocks must be a whole number of at least 1, got {blocks!r}")
+    if c.size == 0:
+        return np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
+    axis = np.argmax(np.abs(c), axis=1)
+    snapped = (np.floor((np.clip(c, -1.0, 1.0 - 1e-12) + 1.0) * 0.5 * blocks) + 0.5) * 2.0 / blocks - 1.0
+    rows = np.arange(len(c))
+    snapped[rows, axis] = np.sign(c[rows, axis])
+    dirs, index = np.unique(snapped, axis=0, return_inverse=True)
+    return dirs, index.reshape(-1).astype(np.int64)
+
+
+def cell_reach(hits: ArrayLike, half: float) -> NDArray[np.float64]:
+    """The reach of receivers at light-local positions ``hits`` (N, 3; a row of ``inf`` where a ray hit
+    nothing) for a shell of half-size ``half``: the receiver's cube (max-norm) distance over the shell's, which
+    is the ratio of the two distances along the ray through a cube face.
+
+    >>> cell_reach([[0.0, 0.3, 0.1], [np.inf] * 3], 0.15).tolist()
+    [2.0, inf]
+    """
+    h = np.asarray(hits, dtype=np.float64).reshape(-1, 3)
+    if not (np.isfinite(half) and half > 0.0):
+        raise ParameterError(f"the shell's half-size must be a number > 0, got {half!r}")
+    if np.any(np.isnan(h)):
+        raise ParameterError("a receiver position is not a number")
+    return np.abs(h).max(axis=1) / half
 
 
 def shell_mesh(layout: CubeLayout) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.float64]]:

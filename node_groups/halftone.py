@@ -4,8 +4,9 @@ The shell mesh (``ldrm_addon.shell.halftone_cells``) is a cube of separate cell 
 (face attribute ``ldrm_uv``) and a pivot (``ldrm_pivot``). Per frame this group reads the map file that the light
 tree plays on that frame (the same image, and the same frame mapping as ``projection.configure_projection``),
 takes each cell's transmission ``tau = Y / peak`` and scales the cell about its pivot to the side
-``sqrt(1 - tau ** (1 / k))`` (``ldrm_addon.shell.dot_side``: EEVEE's filtered soft shadow passes about
-``x ** k`` of a halftone of open fraction ``x``). No Python runs at render time and no driver
+``sqrt(1 - tau ** ((1 + near) / k))`` (``ldrm_addon.shell.dot_side``: EEVEE's filtered soft shadow passes about
+``x ** k`` of a halftone of open fraction ``x``; ``near``, the face attribute ``ldrm_near``, corrects for a
+receiver close to the shell, ``ldrm_addon.shell.near_exponent``). No Python runs at render time and no driver
 is used: the frame comes from the Scene Time node, the constants are node values written here.
 
 Each light gets its own group (it holds the light's image and peak); it is rebuilt in place by every
@@ -20,9 +21,10 @@ from ..ldrm_addon.shell import LUMA
 from .projection import ProjectionLayout
 
 GROUP = "LDRM Halftone Shell"
-UV_ATTR, PIVOT_ATTR = "ldrm_uv", "ldrm_pivot"
+UV_ATTR, PIVOT_ATTR, NEAR_ATTR = "ldrm_uv", "ldrm_pivot", "ldrm_near"
 OWNER_KEY = "ldrm_light"
-N_OPEN = "LDRM Open"        # the Power node opening tau to tau ** (1 / k)
+N_OPEN = "LDRM Open"        # the Power node opening tau to tau ** ((1 + near) / k)
+N_EXPONENT = "LDRM Exponent"  # the Multiply Add node giving that exponent, (1 + near) / k, per cell
 EXPONENT_KEY = "ldrm_exponent"  # on the group: the k it was built with
 
 
@@ -44,7 +46,11 @@ def _interface(tree) -> None:
 
 def set_exponent(tree: bpy.types.NodeTree, exponent: float) -> None:
     """Give the group EEVEE's response exponent k (a node value: the scene's shadow step count changed)."""
-    tree.nodes[N_OPEN].inputs[1].default_value = 1.0 / exponent
+    node = tree.nodes.get(N_EXPONENT)
+    if node is not None:  # (1 + near) / k: inputs 1 and 2 are 1 / k
+        node.inputs[1].default_value = node.inputs[2].default_value = 1.0 / exponent
+    else:  # a group built before the near correction: a constant exponent
+        tree.nodes[N_OPEN].inputs[1].default_value = 1.0 / exponent
     tree[EXPONENT_KEY] = float(exponent)
 
 
@@ -98,8 +104,13 @@ def configure_halftone(tree: bpy.types.NodeTree, image: bpy.types.Image, layout:
     links.new(tex.outputs["Color"], luma.inputs[0])
     luma.inputs[1].default_value = tuple(float(c) for c in LUMA)
     tau = math("MULTIPLY", luma.outputs["Value"], 1.0 / peak, clamp=True)
-    # the square's side (ldrm_addon.shell.dot_side): the cell open to tau ** (1 / k), opaque the rest
-    opened = math("POWER", tau, 1.0)
+    # the square's side (ldrm_addon.shell.dot_side): the cell open to tau ** ((1 + near) / k), opaque the rest;
+    # near (ldrm_addon.shell.near_exponent, a face attribute, 0 where missing) corrects for close receivers
+    near = new("GeometryNodeInputNamedAttribute", data_type="FLOAT")
+    near.inputs["Name"].default_value = NEAR_ATTR
+    per_cell = math("MULTIPLY_ADD", near.outputs["Attribute"], 1.0, 1.0)
+    per_cell.node.name = per_cell.node.label = N_EXPONENT
+    opened = math("POWER", tau, per_cell)
     opened.node.name = opened.node.label = N_OPEN
     side = math("SQRT", math("SUBTRACT", 1.0, opened))
     pivot = new("GeometryNodeInputNamedAttribute", data_type="FLOAT_VECTOR")

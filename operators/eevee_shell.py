@@ -15,7 +15,8 @@
   face split into cells, each an opaque square sized per frame from the same image by a geometry nodes modifier
   (node_groups/halftone.py), under a twin with filtered soft shadows, so EEVEE draws its shadow pages once a
   frame instead of every sample (8 lights of 6 cm: 1.07x a plain light against 1.7-1.9x; issue 13, tenth
-  session; the light's *Halftone Shell* setting off keeps the transparent shell). Either way the Cycles output
+  session; the light's *Halftone Shell* setting off keeps the transparent shell). Cells whose receiver is close
+  to the shell open less (:func:`set_near`: EEVEE leaks through a shell near its receiver); Either way the Cycles output
   is a plain Transparent BSDF, so Cycles renders exactly as without it;
 * shadow linking: every twin ignores the other lights' shells (EEVEE honours blocker collections; measured);
 * shadow detail from the view: EEVEE redraws a transparent caster's shadow pages every sample, so the twin's
@@ -39,9 +40,9 @@ from .. import compat
 from ..ldrm_addon.cubemap import CubeLayout
 from ..ldrm_addon.errors import BakeIOError
 from ..ldrm_addon.imageio import read_image
-from ..ldrm_addon.shell import (LUMA, ShellLevels, film_pixel_radius, halftone_cell_count, halftone_cells,
-                                 halftone_exponent, shell_levels, shell_mesh, twin_resolution_limit,
-                                 uses_halftone)
+from ..ldrm_addon.shell import (LUMA, REACH_FAR, ShellLevels, cell_reach, film_pixel_radius, halftone_cell_count,
+                                 halftone_cells, halftone_exponent, near_exponent, reach_blocks, shell_levels,
+                                 shell_mesh, twin_resolution_limit, uses_halftone)
 from ..node_groups import halftone, projection
 
 SHELL_TAG = "ldrm_eevee_shell"   # on managed twin / shell objects and their data: "twin" or "shell"
@@ -339,6 +340,38 @@ def _shell_mesh_data(light, layout: CubeLayout, half: float, halftone_shell: boo
     return me
 
 
+def set_near(mesh, scene, users, half: float) -> None:
+    """Write the halftone ``mesh``'s face attribute ``ldrm_near`` (``ldrm_addon.shell.near_exponent``): how much
+    less each cell opens because its receiver is close to the shell. One ray a block of cells
+    (``ldrm_addon.shell.reach_blocks``) from every object using the light, past the light's own children and the
+    helpers; with several users a cell takes the largest reach (the least correction) of them. Rays stop at
+    ``REACH_FAR`` shells, beyond which nothing is corrected."""
+    import mathutils
+
+    centres = np.zeros(3 * len(mesh.polygons), dtype=np.float32)
+    mesh.polygons.foreach_get("center", centres)
+    dirs, index = reach_blocks(centres.reshape(-1, 3).astype(np.float64) / half)
+    skip = set()
+    for u in users:
+        skip.add(u)
+        skip.update(u.children_recursive)
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    rho = np.zeros(len(dirs))
+    for u in users:
+        m = u.matrix_world
+        origin, to_local, m3 = m.translation.copy(), m.inverted_safe(), m.to_3x3()
+        far = REACH_FAR * CORNER * half * max(abs(v) for v in m.to_scale())
+        hits = np.full((len(dirs), 3), np.inf)
+        for i, d in enumerate(dirs):
+            p = _first_surface(scene, depsgraph, origin, (m3 @ mathutils.Vector(d)).normalized(), skip, far)
+            if p is not None:
+                hits[i] = tuple(to_local @ p)
+        rho = np.maximum(rho, cell_reach(hits, half))
+    near = near_exponent(rho)[index] if len(users) else np.zeros(len(index), dtype=np.float32)
+    attr = mesh.attributes.get(halftone.NEAR_ATTR) or mesh.attributes.new(halftone.NEAR_ATTR, "FLOAT", "FACE")
+    attr.data.foreach_set("value", near.astype(np.float32))
+    mesh.update()
+
 def _exponent(light, scene) -> float:
     return halftone_exponent(light.shadow_soft_size, scene.eevee.shadow_step_count)
 
@@ -440,6 +473,8 @@ def build(light, scene, coll, users: list, frames: list[int], rgb: np.ndarray, l
         for ch in range(3):
             compat.write_keys(twin, "color", ch, fr, c[:, ch], "CONSTANT", group="LDRM EEVEE", action=action)
     mesh = _shell_mesh_data(light, layout, half, soft)
+    if soft:
+        set_near(mesh, scene, users, half)
     mesh.materials.append(_material(light, lv.peak, soft))
     group = _halftone_group(light, scene, lv.peak) if soft else None
     for parent in users:
@@ -477,9 +512,10 @@ def sync_twin(twin, light) -> None:
 
 
 def refresh_view(light, scene) -> bool:
-    """Give ``light``'s twins the shadow detail of the current view (:func:`resolution_limit`) if the camera,
-    resolution, range or the light's place changed since it was set; True if it did. Only the twins' data
-    change (no objects), so this is cheap enough to run before every render (operators/eevee_watch.py)."""
+    """Give ``light``'s twins the shadow detail of the current view (:func:`resolution_limit`) and its halftone
+    the reach of what it shadows (:func:`set_near`) if the camera, resolution, range or the light's place changed
+    since they were set; True if they did. Only data change (no objects), so this is cheap enough to run before
+    every render (operators/eevee_watch.py)."""
     from .eevee import _users
 
     twins = {o.data for o in managed(light.ldrm.eevee_collection) if o.type == "LIGHT"}
@@ -493,6 +529,10 @@ def refresh_view(light, scene) -> bool:
     for t in twins:
         t[TWIN_LIMIT], t[VIEW_KEY] = limit, key
         sync_twin(t, light)
+    half = next((float(t[HALF_KEY]) for t in twins if HALF_KEY in t), None)
+    for me in {o.data for o in managed(light.ldrm.eevee_collection) if o.type == "MESH"}:
+        if me.get(KIND_KEY) == "halftone" and half:  # the light moved: what its cells shadow did too
+            set_near(me, scene, users, half)
     for o in managed(light.ldrm.eevee_collection):  # the halftone's response follows the shadow step count
         for m in o.modifiers:
             if m.type == "NODES" and m.node_group is not None and halftone.N_OPEN in m.node_group.nodes:

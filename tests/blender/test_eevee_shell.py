@@ -6,6 +6,8 @@ samples and 4 x 4 pixels of a 128 x 128 render, the others use one sample (deter
 """
 
 
+import math
+
 import bpy
 import numpy as np
 import pytest
@@ -524,3 +526,125 @@ def test_the_view_key_does_not_change_with_the_frame_but_with_the_animation(ldrm
     assert len({(scene.frame_set(f), shell.view_key(scene, [obj]))[1] for f in (1, 2, 3)}) == 1
     goal.constraints.new("TRACK_TO").target = obj
     assert shell.view_key(scene, [obj]) == shell.view_key(scene, [obj])
+
+
+# A wall-mounted soft light (issue 13, eleventh session): the shell is clipped to 0.9 / sqrt 3 of the distance to
+# the wall, so the wall is 1.9 shell sizes away, where EEVEE's soft shadow leaks through the halftone; the cells
+# towards it open less (ldrm_addon.shell.reach_gain). Measured at 240 x 180 with 32 samples, the wall's level
+# within 3.3 shell sizes of the light over its level at 6.5-12 (each engine's LDRM render divided by its plain
+# light's): Cycles 0.99, EEVEE 1.07 with the correction, 1.33 without it.
+NEAR_WALL_TOL = 0.15
+NEAR_WALL_SAMPLES = 8  # 16 gave the same levels within 0.011 (no stochastic transparency under the halftone)
+NEAR_REACH, FAR_REACH = (0.0, 3.3), (6.5, 12.0)
+
+
+def _near_wall_room(tmp_path, res=(96, 72)):
+    scene = bpy.context.scene
+    bh.cycles(scene, res=res, samples=16, bounces=0)
+    bh.add_box_room()  # the wall at y = 3
+    scene.frame_start = scene.frame_end = 1
+    obj = bh.add_point_light(energy=300.0, location=(0.0, 2.7, 1.5), radius=0.06)
+    obj.data.ldrm.directory = str(tmp_path / "bake")
+    bh.add_camera((0.0, 0.6, 1.5), (math.radians(90), 0.0, 0.0), lens=20.0)
+    bh.select_only(obj)
+    return scene, obj
+
+
+def _wall_reach(scene, obj, half):
+    """Per render pixel: the reach (cube distance over the shell's, ldrm_addon.shell.cell_reach) of the point of
+    the wall y = 3 it sees, and whether it sees that wall."""
+    cam = scene.camera
+    w, h = scene.render.resolution_x, scene.render.resolution_y
+    frame = [cam.matrix_world @ v for v in cam.data.view_frame(scene=scene)]  # top right, bottom right, ...
+    tr, br, bl, tl = (np.array(v) for v in frame)
+    u = ((np.arange(w) + 0.5) / w)[None, :, None]
+    v = ((np.arange(h) + 0.5) / h)[:, None, None]
+    on_frame = tl + (tr - tl) * u + (bl - tl) * v
+    origin = np.array(cam.matrix_world.translation)
+    ray = on_frame - origin
+    t = (3.0 - origin[1]) / ray[..., 1]
+    p = origin + ray * t[..., None]
+    sees = (np.abs(p[..., 0]) < 2.9) & (p[..., 2] > 0.1) & (p[..., 2] < 2.9)
+    light = np.array(obj.matrix_world.translation)
+    return np.abs(p - light).max(axis=-1) / half, sees
+
+
+def _near_level(pattern, reach, sees):
+    near = sees & (reach >= NEAR_REACH[0]) & (reach < NEAR_REACH[1])
+    far = sees & (reach >= FAR_REACH[0]) & (reach < FAR_REACH[1])
+    assert near.sum() > 50 and far.sum() > 200
+    return float(pattern[near].mean() / pattern[far].mean())
+
+
+def test_cells_towards_a_near_wall_open_less_and_follow_the_light(ldrm, tmp_path):
+    from ldrm_addon.imageio import read_image
+    from ldrm_addon.shell import REACH_FLOOR, halftone_exponent, transmission
+
+    scene, obj = _near_wall_room(tmp_path)
+    assert bpy.ops.ldrm.bake() == {"FINISHED"}
+    assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
+    twin, shell = _managed(obj)["twin"], _managed(obj)["shell"]
+    assert twin.data["ldrm_shell_kind"] == "halftone"
+    half = float(twin.data["ldrm_shell_half"])
+    assert half == pytest.approx(0.9 * 0.3 / 3 ** 0.5, rel=0.02)  # clipped by the wall
+    me = shell.data
+    n = len(me.polygons)
+    centres = np.empty(3 * n, dtype=np.float32)
+    me.polygons.foreach_get("center", centres)
+    centres = centres.reshape(n, 3) / half
+    near = np.empty(n, dtype=np.float32)
+    me.attributes["ldrm_near"].data.foreach_get("value", near)
+    to_wall = centres[:, 1] > 0.999  # the +y face, towards the wall 30 cm away
+    assert near[to_wall & (np.abs(centres[:, 0]) < 0.3) & (np.abs(centres[:, 2]) < 0.3)].min() == pytest.approx(
+        1.0 / REACH_FLOOR - 1.0, rel=1e-5)  # the wall's foot: reach 1.9, the correction's floor
+    assert near[centres[:, 1] < -0.999].max() == 0.0  # towards the far wall, 5.7 m away: none
+    # each cell's evaluated area follows its own exponent: 1 - tau ** ((1 + near) / k)
+    layout, plan = ldrm.operators.eevee.frame_files(obj.data, scene)
+    peak = ldrm.operators.eevee_shell.levels(plan, layout).peak
+    full = np.empty(n)
+    me.polygons.foreach_get("area", full)
+    uv = np.empty(3 * n, dtype=np.float32)
+    me.attributes["ldrm_uv"].data.foreach_get("vector", uv)
+    uv = uv.reshape(n, 3)
+    img = read_image(plan[0][1])
+    # sample the cell centre's texel pair as Linear interpolation does (cells < texels here: read the 2 x 2)
+    x, y = uv[:, 0] * layout.width - 0.5, (1.0 - uv[:, 1]) * layout.height - 0.5
+    x0, y0 = np.floor(x).astype(int), np.floor(y).astype(int)
+    fx, fy = x - x0, y - y0
+    tau = transmission(img, peak)
+    tau_c = ((1 - fx) * (1 - fy) * tau[y0, x0] + fx * (1 - fy) * tau[y0, x0 + 1] + (1 - fx) * fy * tau[y0 + 1, x0]
+             + fx * fy * tau[y0 + 1, x0 + 1])
+    k = halftone_exponent(0.06, scene.eevee.shadow_step_count)
+    ev = shell.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
+    area = np.empty(len(ev.polygons))
+    ev.polygons.foreach_get("area", area)
+    np.testing.assert_allclose(area / full, 1.0 - np.clip(tau_c, 0, 1) ** ((1.0 + near) / k), atol=2e-4)
+    # the light moves to the room's middle: by the next render's check its cells see no near wall
+    obj.location = (0.0, 0.0, 1.5)
+    bpy.context.view_layer.update()
+    assert ldrm.operators.eevee_shell.refresh_view(obj.data, scene)
+    me.attributes["ldrm_near"].data.foreach_get("value", near)
+    assert near[to_wall].max() == 0.0
+    assert near.max() < 0.1  # the floor and ceiling are 1.5 m away: reach 9.5
+
+
+def test_a_wall_near_a_soft_light_is_lit_as_in_cycles(ldrm, tmp_path):
+    scene, obj = _near_wall_room(tmp_path)
+    assert bpy.ops.ldrm.bake() == {"FINISHED"}
+    pattern_c = bh.luminance(bh.render(tmp_path / "c_ldrm.exr")) / bh.luminance(
+        bh.render_plain(tmp_path / "c_plain.exr", obj))
+    assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
+    twin, shell = _managed(obj)["twin"], _managed(obj)["shell"]
+    reach, sees = _wall_reach(scene, obj, float(twin.data["ldrm_shell_half"]))
+    eevee_settings(scene, res=(96, 72), samples=NEAR_WALL_SAMPLES)
+    plain_e = bh.luminance(bh.render_plain(tmp_path / "e_plain.exr", obj))
+    pattern_e = bh.luminance(bh.render(tmp_path / "e_ldrm.exr")) / plain_e
+    level_c, level_e = _near_level(pattern_c, reach, sees), _near_level(pattern_e, reach, sees)
+    # the same cells with every correction taken out (as a file from before it): EEVEE leaks near the wall
+    attr = shell.data.attributes["ldrm_near"]
+    attr.data.foreach_set("value", np.zeros(len(attr.data), dtype=np.float32))
+    shell.data.update()
+    level_raw = _near_level(bh.luminance(bh.render(tmp_path / "e_raw.exr")) / plain_e, reach, sees)
+    print(f"near-wall level: Cycles {level_c:.3f}, EEVEE {level_e:.3f}, EEVEE uncorrected {level_raw:.3f}")
+    assert level_e == pytest.approx(level_c, abs=NEAR_WALL_TOL)
+    assert level_raw - level_c > NEAR_WALL_TOL  # what the correction is for

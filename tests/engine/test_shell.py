@@ -6,9 +6,10 @@ import pytest
 
 from ldrm_addon.cubemap import FACE_NAMES, CubeLayout
 from ldrm_addon.errors import ParameterError
-from ldrm_addon.shell import (BLACK, HALFTONE_EXPONENT, HALFTONE_MIN_BLUR, HALFTONE_RADII, LUMA,
-                              TWIN_TEXEL_PIXELS, dot_side, film_pixel_radius, halftone_cell_count, halftone_cells,
-                              halftone_exponent, shell_levels, shell_mesh, transmission, twin_resolution_limit,
+from ldrm_addon.shell import (BLACK, HALFTONE_EXPONENT, HALFTONE_MIN_BLUR, HALFTONE_RADII, LUMA, REACH_FAR,
+                              REACH_FLOOR, TWIN_TEXEL_PIXELS, cell_reach, dot_side, film_pixel_radius,
+                              halftone_cell_count, halftone_cells, halftone_exponent, near_exponent, reach_blocks,
+                              reach_gain, shell_levels, shell_mesh, transmission, twin_resolution_limit,
                               uses_halftone)
 
 # Interpolating the corner UVs is the rasteriser's job; on a plane face it reproduces the lookup up to rounding.
@@ -207,3 +208,66 @@ def test_halftone_only_for_lights_whose_penumbra_spans_cells():
 def test_halftone_cells_refuse_a_bad_count(cells):
     with pytest.raises(ParameterError, match="cells must be a whole number"):
         halftone_cells(CubeLayout(8, 1), cells)
+
+
+# k(rho) / k(far) fitted to what a uniform halftone passed on a wall 30 cm from a 6 cm light (6 steps; docs/
+# paper_parameters.md): the gain follows them within this, above its floor.
+MEASURED_GAIN = {2.15: 0.39, 2.5: 0.50, 3.0: 0.61, 3.65: 0.71, 4.5: 0.80, 5.75: 0.89, 7.5: 0.93}
+
+
+def test_reach_gain_follows_the_measured_leak_and_stays_bounded():
+    rho = np.array(sorted(MEASURED_GAIN))
+    g = reach_gain(rho)
+    want = np.maximum(np.array([MEASURED_GAIN[r] for r in rho]), REACH_FLOOR)
+    np.testing.assert_allclose(g, want, atol=0.08)
+    dense = reach_gain(np.geomspace(1e-3, 1e3, 2001))
+    assert np.all(np.diff(dense) >= 0.0)  # a farther receiver is never corrected more
+    assert dense.min() == REACH_FLOOR and dense.max() == 1.0
+    assert np.all(reach_gain([REACH_FAR, 2 * REACH_FAR, np.inf]) == 1.0)
+    n = near_exponent([1e-3, 2.0, 4.0, REACH_FAR, np.inf])
+    assert n.dtype == np.float32 and np.all(np.isfinite(n))
+    np.testing.assert_allclose(n, 1.0 / reach_gain([1e-3, 2.0, 4.0, REACH_FAR, np.inf]) - 1.0, rtol=1e-6)
+    assert n[0] == pytest.approx(1.0 / REACH_FLOOR - 1.0) and n[-1] == n[-2] == 0.0
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, np.nan])
+def test_reach_gain_refuses_a_reach_that_is_not_positive(bad):
+    with pytest.raises(ParameterError, match="reach"):
+        reach_gain([2.0, bad])
+
+
+def test_reach_is_the_ratio_of_distances_along_the_ray():
+    half = 0.15
+    rng = np.random.default_rng(1)
+    d = rng.normal(size=(500, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    dist = rng.uniform(0.2, 5.0, size=500)
+    # along each ray: the receiver at dist, the shell (a cube of half-size ``half``) at half / max|d|
+    np.testing.assert_allclose(cell_reach(d * dist[:, None], half), dist / (half / np.abs(d).max(axis=1)),
+                               rtol=1e-12)
+    assert cell_reach([[np.inf] * 3], half)[0] == np.inf
+    for bad in (0.0, -0.1, np.nan):
+        with pytest.raises(ParameterError, match="half-size"):
+            cell_reach([[1.0, 0.0, 0.0]], bad)
+    with pytest.raises(ParameterError, match="not a number"):
+        cell_reach([[np.nan, 0.0, 0.0]], half)
+
+
+@pytest.mark.parametrize("cells,blocks", [(64, 16), (16, 16), (5, 16), (64, 1)])
+def test_reach_blocks_give_each_cell_a_ray_through_its_own_block(cells, blocks):
+    v, q, _, _ = halftone_cells(CubeLayout(64, 1), cells)
+    centres = v[q].mean(axis=1)
+    dirs, index = reach_blocks(centres, blocks)
+    per_face = min(cells, blocks) ** 2 if cells % blocks == 0 or cells < blocks else None
+    if per_face is not None:
+        assert len(dirs) == 6 * per_face
+    assert index.shape == (len(centres),) and index.min() == 0 and index.max() == len(dirs) - 1
+    ray = dirs[index]
+    axis = np.argmax(np.abs(centres), axis=1)
+    rows = np.arange(len(centres))
+    # the same face, and within half a block of the cell's centre on it
+    assert np.all(np.argmax(np.abs(ray), axis=1) == axis)
+    assert np.all(np.sign(ray[rows, axis]) == np.sign(centres[rows, axis]))
+    assert np.abs(ray - centres).max() <= 1.0 / blocks + 1e-12
+    with pytest.raises(ParameterError, match="blocks"):
+        reach_blocks(centres, 0)
