@@ -81,7 +81,14 @@ HALFTONE_EXPONENT = {6: (1.83, 1.77, 1.54, 1.20, 0.82),   # k: mean of log(passe
 # comes down to 1. Measured (6 cm light, 6 steps, a wall 30 cm away so the shell is clipped to rho = 1.92 there,
 # each cell opened to x = 0.3 / 0.5 / 0.7 / 0.85 and binned by rho): the fitted k(rho) / k(far) is about
 # 0.23-0.33 at rho 1.9-2.0, 0.39 at 2.15, 0.5 at 2.5, 0.61 at 3, 0.71 at 3.65, 0.8 at 4.5, 0.89 at 5.75, 0.93
-# at 7.5 and 1 from about 10, which g = (1 - A / rho^1.5) / (1 - A / F^1.5) with A = 2, F = 8 follows; below
+# at 7.5 and 1 from about 10, which (1 - A / rho) / (1 - A / 10) with A = 1.45 follows within 0.015 (a
+# least-squares pick over A, the power of rho and the reach it is 1 at; the first cut, (1 - 2 / rho^1.5) /
+# (1 - 2 / 8^1.5), was up to 0.07 high between rho 3 and 8 and left the wall 5 % bright there, an X along the
+# face's diagonals, where the max-norm reach is smallest for a given distance). The exponent table itself was
+# measured in a box room whose floor and ceiling are at rho 5 and walls at 10, so the gain is taken relative to
+# rho F = 7, g = (1 - A / rho) / (1 - A / F), 1 beyond: relative to 10 it darkened that room's mean by 3 % (0.968
+# of Cycles' against 1.002), relative to 5 it left the near wall 6-8 % bright between rho 3 and 5; at 7 the room
+# gives 0.987 and the near wall 2-6 %. Below
 # g = 0.45 the response is no power law (cells under x = 0.15 pass nothing), so g stops there (a floor of 0.15
 # made the foot 0.86 of the far wall's level where Cycles has 1.01). On that wall, with the torch map of frame 2,
 # the correction took EEVEE's level near the light's foot (rho < 2, over the far wall's) from 1.41 to 1.14
@@ -91,8 +98,8 @@ HALFTONE_EXPONENT = {6: (1.83, 1.77, 1.54, 1.20, 0.82),   # k: mean of log(passe
 # (correlation 0.55 -> 0.74) but does not fit it. Each cell's opening exponent 1 / k becomes (1 + n) / k with
 # n = 1 / g - 1 (``near_exponent``), found at set-up (and when the light moves) by one ray per block of cells
 # (``reach_blocks``).
-REACH_LEAK = 2.0    # A
-REACH_FAR = 8.0     # F: from this reach on no correction (the exponent table was measured with walls this far)
+REACH_LEAK = 1.45   # A
+REACH_FAR = 7.0     # F: from this reach on no correction (between the exponent table's floor and walls)
 REACH_FLOOR = 0.45  # g never below this
 REACH_BLOCKS = 16   # rays per face edge (a block of cells shares its ray)
 
@@ -101,14 +108,13 @@ def reach_gain(rho: ArrayLike) -> NDArray[np.float64]:
     """The factor g on the halftone's exponent k for receivers at reach ``rho`` (see ``REACH_LEAK``): 1 from
     ``REACH_FAR`` on and where nothing was hit (``inf``), falling to ``REACH_FLOOR`` close to the shell.
 
-    >>> reach_gain([1.0, 2.5, 4.0, 8.0, np.inf]).round(3).tolist()
-    [0.45, 0.542, 0.823, 1.0, 1.0]
+    >>> reach_gain([1.0, 2.5, 4.0, 7.0, 10.0, np.inf]).round(3).tolist()
+    [0.45, 0.53, 0.804, 1.0, 1.0, 1.0]
     """
     r = np.asarray(rho, dtype=np.float64)
     if np.any(np.isnan(r)) or np.any(r <= 0.0):
         raise ParameterError("a reach must be a number > 0 (the receiver's distance over the shell's)")
-    with np.errstate(divide="ignore"):
-        g = (1.0 - REACH_LEAK * r ** -1.5) / (1.0 - REACH_LEAK * REACH_FAR ** -1.5)
+    g = (1.0 - REACH_LEAK / r) / (1.0 - REACH_LEAK / REACH_FAR)
     return np.clip(g, REACH_FLOOR, 1.0)
 
 
@@ -117,7 +123,7 @@ def near_exponent(rho: ArrayLike) -> NDArray[np.float32]:
     face attribute ``ldrm_near``; the cell opens to ``tau ** ((1 + near) / k)``. A cell without the attribute
     (a file from before) reads 0: no correction.
 
-    >>> [round(float(v), 4) for v in near_exponent([1.0, 8.0])]
+    >>> [round(float(v), 4) for v in near_exponent([1.0, 7.0])]
     [1.2222, 0.0]
     """
     return (1.0 / reach_gain(rho) - 1.0).astype(np.float32)

@@ -210,16 +210,18 @@ def test_halftone_cells_refuse_a_bad_count(cells):
         halftone_cells(CubeLayout(8, 1), cells)
 
 
-# k(rho) / k(far) fitted to what a uniform halftone passed on a wall 30 cm from a 6 cm light (6 steps; docs/
-# paper_parameters.md): the gain follows them within this, above its floor.
-MEASURED_GAIN = {2.15: 0.39, 2.5: 0.50, 3.0: 0.61, 3.65: 0.71, 4.5: 0.80, 5.75: 0.89, 7.5: 0.93}
+# k(rho) / k(rho = 10) fitted to what a uniform halftone passed on a wall 30 cm from a 6 cm light (6 steps;
+# docs/paper_parameters.md); the gain is that relative to its value at REACH_FAR, above its floor, 1 beyond.
+MEASURED_GAIN = {2.15: 0.39, 2.5: 0.50, 3.0: 0.61, 3.65: 0.71, 4.5: 0.80, 5.75: 0.89, 7.5: 0.93, 10.0: 1.0}
 
 
 def test_reach_gain_follows_the_measured_leak_and_stays_bounded():
     rho = np.array(sorted(MEASURED_GAIN))
     g = reach_gain(rho)
-    want = np.maximum(np.array([MEASURED_GAIN[r] for r in rho]), REACH_FLOOR)
-    np.testing.assert_allclose(g, want, atol=0.08)
+    measured = np.array([MEASURED_GAIN[r] for r in rho])
+    at_far = np.interp(REACH_FAR, rho, measured)
+    want = np.clip(measured / at_far, REACH_FLOOR, 1.0)
+    np.testing.assert_allclose(g, want, atol=0.03)
     dense = reach_gain(np.geomspace(1e-3, 1e3, 2001))
     assert np.all(np.diff(dense) >= 0.0)  # a farther receiver is never corrected more
     assert dense.min() == REACH_FLOOR and dense.max() == 1.0
