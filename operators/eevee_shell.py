@@ -256,13 +256,17 @@ def view_key(scene, users) -> str:
 
 def kind_changed(light, scene) -> bool:
     """True when ``light``'s shell is of the other kind than its radius, its *Halftone Shell* setting and the
-    scene's shadow step count now ask for (``uses_halftone``; Paper Settings changes the step count): the shell
-    must be rebuilt."""
+    scene's shadow step count now ask for (``uses_halftone``; Paper Settings changes the step count), or is a
+    halftone from before the near-wall correction (no ``ldrm_near``): the shell must be rebuilt."""
     from .eevee import _users
 
-    twins = [o.data for o in managed(light.ldrm.eevee_collection) if o.type == "LIGHT"]
+    helpers = managed(light.ldrm.eevee_collection)
+    twins = [o.data for o in helpers if o.type == "LIGHT"]
     if not twins:
         return False
+    if any(o.type == "MESH" and o.data.get(KIND_KEY) == "halftone" and halftone.NEAR_ATTR not in o.data.attributes
+           for o in helpers):
+        return True
     # a shell built before the halftone existed has no half-size on its twin: it gets the kind it asks for now
     half = float(twins[0][HALF_KEY]) if HALF_KEY in twins[0] else half_size(light, scene, _users(light))
     return twins[0].get(KIND_KEY) != ("halftone" if wants_halftone(light, scene, half) else "transparent")

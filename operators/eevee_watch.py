@@ -51,7 +51,7 @@ def needs_refit(light, scene=None) -> bool:
     """True when ``light``'s helpers must be rebuilt, not only re-synced: its power or method changed, the spot
     count, an object started or stopped using the light (a linked duplicate), or, for the shell, the radius or
     shadow clip start (its size follows them) or, in ``scene``, the shadow step count asks for the other kind of
-    shell (``eevee_shell.kind_changed``)."""
+    shell or is a halftone from before the near-wall correction (``eevee_shell.kind_changed``)."""
     s = light.ldrm
     built = _built_method(light)
     if eevee.is_stale(light) or built != eevee.method_of(light):

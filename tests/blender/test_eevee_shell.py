@@ -265,6 +265,13 @@ def test_the_shell_kind_follows_the_scenes_shadow_step_count(ldrm, tmp_path):
     assert (obj.data.name, "refit") in watch.update_scene(scene)
     assert kind() == ("halftone", False, False, 1)
     assert watch.update_scene(scene) == []
+    # a halftone saved before the near-wall correction (no ldrm_near on its cells) is rebuilt with it
+    me = _managed(obj)["shell"].data
+    me.attributes.remove(me.attributes["ldrm_near"])
+    assert (obj.data.name, "refit") in watch.update_scene(scene)
+    assert "ldrm_near" in _managed(obj)["shell"].data.attributes
+    assert kind() == ("halftone", False, False, 1)
+    assert watch.update_scene(scene) == []
 
 
 @pytest.mark.parametrize("radius", [0.0, 0.06])  # the transparent shell, the halftone shell
