@@ -28,7 +28,8 @@ from .cubemap import FACE_BASIS, FACE_NAMES, CubeLayout
 from .errors import ParameterError
 
 __all__ = ["HALFTONE_EXPONENT", "HALFTONE_MAX_CELLS", "HALFTONE_MIN_BLUR", "HALFTONE_MIN_EXPONENT", "HALFTONE_RADII",
-           "LUMA", "REACH_BLOCKS", "REACH_FAR", "REACH_FLOOR", "REACH_LEAK", "TWIN_TEXEL_PIXELS", "ShellLevels",
+           "LUMA", "REACH_BLOCKS", "REACH_FLOOR", "REACH_LEAK", "TWIN_TEXEL_PIXELS", "ShellLevels",
+           "reference_reach",
            "cell_reach", "dot_side", "film_pixel_radius", "halftone_cells", "halftone_cell_count",
            "halftone_exponent", "near_exponent", "reach_blocks", "reach_gain", "shell_levels", "shell_mesh",
            "transmission", "twin_resolution_limit", "uses_halftone"]
@@ -85,48 +86,71 @@ HALFTONE_EXPONENT = {6: (1.83, 1.77, 1.54, 1.20, 0.82),   # k: mean of log(passe
 # least-squares pick over A, the power of rho and the reach it is 1 at; the first cut, (1 - 2 / rho^1.5) /
 # (1 - 2 / 8^1.5), was up to 0.07 high between rho 3 and 8 and left the wall 5 % bright there, an X along the
 # face's diagonals, where the max-norm reach is smallest for a given distance). The exponent table itself was
-# measured in a box room whose floor and ceiling are at rho 5 and walls at 10, so the gain is taken relative to
-# rho F = 7, g = (1 - A / rho) / (1 - A / F), 1 beyond: relative to 10 it darkened that room's mean by 3 % (0.968
-# of Cycles' against 1.002), relative to 5 it left the near wall 6-8 % bright between rho 3 and 5; at 7 the room
-# gives 0.987 and the near wall 2-6 %. Below
+# fitted to the whole view of a box room (the light 1.5 m above the floor and 3 m from the walls, its shell 5
+# radii, at least 5 cm), so it already holds the leak of every receiver there: the gain is 1 down to that room's
+# nearest receiver, its floor, F = 1.5 m / h (``reference_reach``: 5 for the 6 cm torch, 15 for 2 cm, 2 from
+# 15 cm), g = (1 - A / rho) / (1 - A / F) below it. So the table's own room renders as before at every radius.
+# Tried: F = 10 for the torch took that room's mean to 0.968 of Cycles' (1.002 before); F = 7, 0.987 (near wall
+# corr 0.949); F = 7 for every radius, 0.91 / 0.72 / 0.73 at 10 / 15 / 25 cm, and F = sqrt(1.5 x 3) / h, 0.97 /
+# 0.89 / 0.89 there, whose table already holds the leak of its near floor. F = 5 leaves the torch's near wall 6-8 %
+# bright between rho 3 and 5 (correlation 0.931 against 0.773 uncorrected and 0.949 at F = 7). Below
 # g = 0.45 the response is no power law (cells under x = 0.15 pass nothing), so g stops there (a floor of 0.15
 # made the foot 0.86 of the far wall's level where Cycles has 1.01). On that wall, with the torch map of frame 2,
 # the correction took EEVEE's level near the light's foot (rho < 2, over the far wall's) from 1.41 to 1.14
-# (Cycles: 1.02) and the pattern's correlation with Cycles from 0.77 to 0.95; a uniform halftone of tau = 0.5
-# passes 0.41-0.47 over the whole wall instead of 0.41-0.82. At 16 shadow steps EEVEE's response depends on the
+# (Cycles: 1.02) and the pattern's correlation with Cycles from 0.77 to 0.93; a uniform halftone of tau = 0.5
+# passes 0.41-0.50 over the whole wall instead of 0.41-0.82. At 16 shadow steps EEVEE's response depends on the
 # reach everywhere (k about 0.2-0.5 below rho = 4, 1.3 at 10, 1.5 at 20): the same correction helps there
 # (correlation 0.55 -> 0.74) but does not fit it. Each cell's opening exponent 1 / k becomes (1 + n) / k with
 # n = 1 / g - 1 (``near_exponent``), found at set-up (and when the light moves) by one ray per block of cells
 # (``reach_blocks``).
 REACH_LEAK = 1.45   # A
-REACH_FAR = 7.0     # F: from this reach on no correction (between the exponent table's floor and walls)
 REACH_FLOOR = 0.45  # g never below this
 REACH_BLOCKS = 16   # rays per face edge (a block of cells shares its ray)
+# The exponent table's room: the light this far from its nearest receiver, the floor (m), its shell 5 radii, at
+# least 5 cm, at most the 15 cm light's (the table holds its last radius beyond).
+CALIBRATION_FLOOR = 1.5
+CALIBRATION_SHELL = (5.0, 0.05, 5.0 * HALFTONE_RADII[-1])  # radii, minimum, most (m)
 
 
-def reach_gain(rho: ArrayLike) -> NDArray[np.float64]:
-    """The factor g on the halftone's exponent k for receivers at reach ``rho`` (see ``REACH_LEAK``): 1 from
-    ``REACH_FAR`` on and where nothing was hit (``inf``), falling to ``REACH_FLOOR`` close to the shell.
+def reference_reach(radius: float) -> float:
+    """The reach F of the nearest receiver in the exponent table's room for a light of ``radius``: its floor's
+    distance over the shell's half-size there (``reach_gain`` is 1 from F on).
 
-    >>> reach_gain([1.0, 2.5, 4.0, 7.0, 10.0, np.inf]).round(3).tolist()
-    [0.45, 0.53, 0.804, 1.0, 1.0, 1.0]
+    >>> round(reference_reach(0.06), 2), round(reference_reach(0.25), 2), round(reference_reach(0.0), 1)
+    (5.0, 2.0, 30.0)
+    """
+    if not np.isfinite(radius) or radius < 0.0:
+        raise ParameterError(f"the light radius must be a number >= 0, got {radius!r}")
+    per_radius, least, clip = CALIBRATION_SHELL
+    half = min(max(per_radius * radius, least), clip)
+    return float(CALIBRATION_FLOOR / half)
+
+
+def reach_gain(rho: ArrayLike, radius: float) -> NDArray[np.float64]:
+    """The factor g on the halftone's exponent k for receivers at reach ``rho`` of a light of ``radius`` (see
+    ``REACH_LEAK``): 1 from ``reference_reach(radius)`` on and where nothing was hit (``inf``), falling to
+    ``REACH_FLOOR`` close to the shell.
+
+    >>> reach_gain([1.0, 2.5, 4.0, 5.0, 10.0, np.inf], 0.06).round(3).tolist()
+    [0.45, 0.592, 0.898, 1.0, 1.0, 1.0]
     """
     r = np.asarray(rho, dtype=np.float64)
     if np.any(np.isnan(r)) or np.any(r <= 0.0):
         raise ParameterError("a reach must be a number > 0 (the receiver's distance over the shell's)")
-    g = (1.0 - REACH_LEAK / r) / (1.0 - REACH_LEAK / REACH_FAR)
+    far = reference_reach(radius)  # >= 2 > REACH_LEAK for every radius
+    g = (1.0 - REACH_LEAK / r) / (1.0 - REACH_LEAK / far)
     return np.clip(g, REACH_FLOOR, 1.0)
 
 
-def near_exponent(rho: ArrayLike) -> NDArray[np.float32]:
-    """Per cell ``1 / reach_gain(rho) - 1`` (0 for a far receiver, at most ``1 / REACH_FLOOR - 1``): the shell's
-    face attribute ``ldrm_near``; the cell opens to ``tau ** ((1 + near) / k)``. A cell without the attribute
-    (a file from before) reads 0: no correction.
+def near_exponent(rho: ArrayLike, radius: float) -> NDArray[np.float32]:
+    """Per cell ``1 / reach_gain(rho, radius) - 1`` (0 for a far receiver, at most ``1 / REACH_FLOOR - 1``):
+    the shell's face attribute ``ldrm_near``; the cell opens to ``tau ** ((1 + near) / k)``. A cell without the
+    attribute (a file from before) reads 0: no correction.
 
-    >>> [round(float(v), 4) for v in near_exponent([1.0, 7.0])]
+    >>> [round(float(v), 4) for v in near_exponent([1.0, 5.0], 0.06)]
     [1.2222, 0.0]
     """
-    return (1.0 / reach_gain(rho) - 1.0).astype(np.float32)
+    return (1.0 / reach_gain(rho, radius) - 1.0).astype(np.float32)
 
 
 def reach_blocks(centres: ArrayLike, blocks: int = REACH_BLOCKS) -> tuple[NDArray[np.float64], NDArray[np.int64]]:

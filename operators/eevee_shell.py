@@ -40,8 +40,8 @@ from .. import compat
 from ..ldrm_addon.cubemap import CubeLayout
 from ..ldrm_addon.errors import BakeIOError
 from ..ldrm_addon.imageio import read_image
-from ..ldrm_addon.shell import (LUMA, REACH_FAR, ShellLevels, cell_reach, film_pixel_radius, halftone_cell_count,
-                                 halftone_cells, halftone_exponent, near_exponent, reach_blocks, shell_levels,
+from ..ldrm_addon.shell import (LUMA, ShellLevels, cell_reach, film_pixel_radius, halftone_cell_count, halftone_cells,
+                                 halftone_exponent, near_exponent, reach_blocks, reference_reach, shell_levels,
                                  shell_mesh, twin_resolution_limit, uses_halftone)
 from ..node_groups import halftone, projection
 
@@ -344,12 +344,12 @@ def _shell_mesh_data(light, layout: CubeLayout, half: float, halftone_shell: boo
     return me
 
 
-def set_near(mesh, scene, users, half: float) -> None:
+def set_near(mesh, scene, users, half: float, radius: float) -> None:
     """Write the halftone ``mesh``'s face attribute ``ldrm_near`` (``ldrm_addon.shell.near_exponent``): how much
     less each cell opens because its receiver is close to the shell. One ray a block of cells
     (``ldrm_addon.shell.reach_blocks``) from every object using the light, past the light's own children and the
     helpers; with several users a cell takes the largest reach (the least correction) of them. Rays stop at
-    ``REACH_FAR`` shells, beyond which nothing is corrected."""
+    the light's ``reference_reach`` (its ``radius``), beyond which nothing is corrected."""
     import mathutils
 
     centres = np.zeros(3 * len(mesh.polygons), dtype=np.float32)
@@ -364,14 +364,14 @@ def set_near(mesh, scene, users, half: float) -> None:
     for u in users:
         m = u.matrix_world
         origin, to_local, m3 = m.translation.copy(), m.inverted_safe(), m.to_3x3()
-        far = REACH_FAR * CORNER * half * max(abs(v) for v in m.to_scale())
+        far = reference_reach(radius) * CORNER * half * max(abs(v) for v in m.to_scale())
         hits = np.full((len(dirs), 3), np.inf)
         for i, d in enumerate(dirs):
             p = _first_surface(scene, depsgraph, origin, (m3 @ mathutils.Vector(d)).normalized(), skip, far)
             if p is not None:
                 hits[i] = tuple(to_local @ p)
         rho = np.maximum(rho, cell_reach(hits, half))
-    near = near_exponent(rho)[index] if len(users) else np.zeros(len(index), dtype=np.float32)
+    near = near_exponent(rho, radius)[index] if len(users) else np.zeros(len(index), dtype=np.float32)
     attr = mesh.attributes.get(halftone.NEAR_ATTR) or mesh.attributes.new(halftone.NEAR_ATTR, "FLOAT", "FACE")
     attr.data.foreach_set("value", near.astype(np.float32))
     mesh.update()
@@ -478,7 +478,7 @@ def build(light, scene, coll, users: list, frames: list[int], rgb: np.ndarray, l
             compat.write_keys(twin, "color", ch, fr, c[:, ch], "CONSTANT", group="LDRM EEVEE", action=action)
     mesh = _shell_mesh_data(light, layout, half, soft)
     if soft:
-        set_near(mesh, scene, users, half)
+        set_near(mesh, scene, users, half, light.shadow_soft_size)
     mesh.materials.append(_material(light, lv.peak, soft))
     group = _halftone_group(light, scene, lv.peak) if soft else None
     for parent in users:
@@ -536,7 +536,7 @@ def refresh_view(light, scene) -> bool:
     half = next((float(t[HALF_KEY]) for t in twins if HALF_KEY in t), None)
     for me in {o.data for o in managed(light.ldrm.eevee_collection) if o.type == "MESH"}:
         if me.get(KIND_KEY) == "halftone" and half:  # the light moved: what its cells shadow did too
-            set_near(me, scene, users, half)
+            set_near(me, scene, users, half, light.shadow_soft_size)
     for o in managed(light.ldrm.eevee_collection):  # the halftone's response follows the shadow step count
         for m in o.modifiers:
             if m.type == "NODES" and m.node_group is not None and halftone.N_OPEN in m.node_group.nodes:

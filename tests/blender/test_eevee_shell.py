@@ -539,8 +539,8 @@ def test_the_view_key_does_not_change_with_the_frame_but_with_the_animation(ldrm
 # the wall, so the wall is 1.9 shell sizes away, where EEVEE's soft shadow leaks through the halftone; the cells
 # towards it open less (ldrm_addon.shell.reach_gain). Measured at 240 x 180 with 32 samples, the wall's level
 # within 3.3 shell sizes of the light over its level at 6.5-12 (each engine's LDRM render divided by its plain
-# light's): Cycles 0.996, EEVEE 1.052 with the correction, 1.280 without it (here, 96 x 72 and 8 samples:
-# 0.999, 1.064, 1.292).
+# light's): Cycles 0.996, EEVEE 1.072 with the correction, 1.280 without it (here, 96 x 72 and 8 samples:
+# 0.999, 1.077, 1.292).
 NEAR_WALL_TOL = 0.15
 NEAR_WALL_SAMPLES = 8  # 16 gave the same levels within 0.011 (no stochastic transparency under the halftone)
 NEAR_REACH, FAR_REACH = (0.0, 3.3), (6.5, 12.0)

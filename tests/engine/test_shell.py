@@ -6,8 +6,8 @@ import pytest
 
 from ldrm_addon.cubemap import FACE_NAMES, CubeLayout
 from ldrm_addon.errors import ParameterError
-from ldrm_addon.shell import (BLACK, HALFTONE_EXPONENT, HALFTONE_MIN_BLUR, HALFTONE_RADII, LUMA, REACH_FAR,
-                              REACH_FLOOR, TWIN_TEXEL_PIXELS, cell_reach, dot_side, film_pixel_radius,
+from ldrm_addon.shell import (BLACK, HALFTONE_EXPONENT, HALFTONE_MIN_BLUR, HALFTONE_RADII, LUMA,
+                              REACH_FLOOR, reference_reach, TWIN_TEXEL_PIXELS, cell_reach, dot_side, film_pixel_radius,
                               halftone_cell_count, halftone_cells, halftone_exponent, near_exponent, reach_blocks,
                               reach_gain, shell_levels, shell_mesh, transmission, twin_resolution_limit,
                               uses_halftone)
@@ -211,31 +211,46 @@ def test_halftone_cells_refuse_a_bad_count(cells):
 
 
 # k(rho) / k(rho = 10) fitted to what a uniform halftone passed on a wall 30 cm from a 6 cm light (6 steps;
-# docs/paper_parameters.md); the gain is that relative to its value at REACH_FAR, above its floor, 1 beyond.
+# docs/paper_parameters.md); the gain is that relative to its value at the light's reference reach, above its
+# floor, 1 beyond.
 MEASURED_GAIN = {2.15: 0.39, 2.5: 0.50, 3.0: 0.61, 3.65: 0.71, 4.5: 0.80, 5.75: 0.89, 7.5: 0.93, 10.0: 1.0}
+TORCH = 0.06
 
 
 def test_reach_gain_follows_the_measured_leak_and_stays_bounded():
     rho = np.array(sorted(MEASURED_GAIN))
-    g = reach_gain(rho)
+    g = reach_gain(rho, TORCH)
     measured = np.array([MEASURED_GAIN[r] for r in rho])
-    at_far = np.interp(REACH_FAR, rho, measured)
+    at_far = np.interp(reference_reach(TORCH), rho, measured)
     want = np.clip(measured / at_far, REACH_FLOOR, 1.0)
     np.testing.assert_allclose(g, want, atol=0.03)
-    dense = reach_gain(np.geomspace(1e-3, 1e3, 2001))
-    assert np.all(np.diff(dense) >= 0.0)  # a farther receiver is never corrected more
-    assert dense.min() == REACH_FLOOR and dense.max() == 1.0
-    assert np.all(reach_gain([REACH_FAR, 2 * REACH_FAR, np.inf]) == 1.0)
-    n = near_exponent([1e-3, 2.0, 4.0, REACH_FAR, np.inf])
-    assert n.dtype == np.float32 and np.all(np.isfinite(n))
-    np.testing.assert_allclose(n, 1.0 / reach_gain([1e-3, 2.0, 4.0, REACH_FAR, np.inf]) - 1.0, rtol=1e-6)
-    assert n[0] == pytest.approx(1.0 / REACH_FLOOR - 1.0) and n[-1] == n[-2] == 0.0
+    for radius in (0.0, 0.01, 0.06, 0.15, 0.25, 2.0):
+        far = reference_reach(radius)
+        dense = reach_gain(np.geomspace(1e-3, 1e3, 2001), radius)
+        assert np.all(np.diff(dense) >= 0.0)  # a farther receiver is never corrected more
+        assert dense.min() == REACH_FLOOR and dense.max() == 1.0
+        assert np.all(reach_gain([far, 2 * far, np.inf], radius) == 1.0)
+        n = near_exponent([1e-3, 2.0, 4.0, far, np.inf], radius)
+        assert n.dtype == np.float32 and np.all(np.isfinite(n))
+        np.testing.assert_allclose(n, 1.0 / reach_gain([1e-3, 2.0, 4.0, far, np.inf], radius) - 1.0, rtol=1e-6)
+        assert n[0] == pytest.approx(1.0 / REACH_FLOOR - 1.0) and n[-1] == n[-2] == 0.0
+
+
+def test_the_reference_reach_is_the_exponent_tables_room():
+    # the room's nearest receiver: the floor 1.5 m away; the shell 5 radii (at least 5 cm, at most 15 cm's)
+    assert reference_reach(0.06) == pytest.approx(1.5 / 0.30)
+    assert reference_reach(0.005) == pytest.approx(1.5 / 0.05)
+    assert reference_reach(0.25) == reference_reach(1.0) == pytest.approx(1.5 / 0.75)
+    assert reference_reach(0.06) > reference_reach(0.10) > reference_reach(0.15)
+    for bad in (-0.1, np.nan, np.inf):
+        with pytest.raises(ParameterError, match="radius"):
+            reference_reach(bad)
 
 
 @pytest.mark.parametrize("bad", [0.0, -1.0, np.nan])
 def test_reach_gain_refuses_a_reach_that_is_not_positive(bad):
     with pytest.raises(ParameterError, match="reach"):
-        reach_gain([2.0, bad])
+        reach_gain([2.0, bad], TORCH)
 
 
 def test_reach_is_the_ratio_of_distances_along_the_ray():
