@@ -56,6 +56,8 @@ SHELL_MIN = 0.05
 SHELL_MAX = 1.0
 CORNER = 3.0 ** 0.5  # a cube corner is this far out per unit half-size
 KIND_KEY = "ldrm_shell_kind"  # on twin light data and shell meshes: "halftone" or "transparent"
+# on a halftone mesh: the version of ldrm_addon.shell.reach_gain its ldrm_near came from; another one is rebuilt
+NEAR_KEY, NEAR_VERSION = "ldrm_near_version", 1
 MODIFIER = "LDRM Halftone"     # the halftone shell's geometry nodes modifier
 HALF_KEY = "ldrm_shell_half"   # on twin light data: the shell's half-size it was built with
 TWIN_LIMIT = "ldrm_resolution_limit"  # on twin light data: the shadow resolution limit the view asks for (0: none)
@@ -257,15 +259,16 @@ def view_key(scene, users) -> str:
 def kind_changed(light, scene) -> bool:
     """True when ``light``'s shell is of the other kind than its radius, its *Halftone Shell* setting and the
     scene's shadow step count now ask for (``uses_halftone``; Paper Settings changes the step count), or is a
-    halftone from before the near-wall correction (no ``ldrm_near``): the shell must be rebuilt."""
+    halftone from before the near-wall correction (no ``ldrm_near``) or from another version of it
+    (``NEAR_VERSION``): the shell must be rebuilt."""
     from .eevee import _users
 
     helpers = managed(light.ldrm.eevee_collection)
     twins = [o.data for o in helpers if o.type == "LIGHT"]
     if not twins:
         return False
-    if any(o.type == "MESH" and o.data.get(KIND_KEY) == "halftone" and halftone.NEAR_ATTR not in o.data.attributes
-           for o in helpers):
+    if any(o.type == "MESH" and o.data.get(KIND_KEY) == "halftone" and (
+            halftone.NEAR_ATTR not in o.data.attributes or o.data.get(NEAR_KEY) != NEAR_VERSION) for o in helpers):
         return True
     # a shell built before the halftone existed has no half-size on its twin: it gets the kind it asks for now
     half = float(twins[0][HALF_KEY]) if HALF_KEY in twins[0] else half_size(light, scene, _users(light))
@@ -374,6 +377,7 @@ def set_near(mesh, scene, users, half: float, radius: float) -> None:
     near = near_exponent(rho, radius)[index] if len(users) else np.zeros(len(index), dtype=np.float32)
     attr = mesh.attributes.get(halftone.NEAR_ATTR) or mesh.attributes.new(halftone.NEAR_ATTR, "FLOAT", "FACE")
     attr.data.foreach_set("value", near.astype(np.float32))
+    mesh[NEAR_KEY] = NEAR_VERSION
     mesh.update()
 
 def _exponent(light, scene) -> float:

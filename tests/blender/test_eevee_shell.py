@@ -272,6 +272,12 @@ def test_the_shell_kind_follows_the_scenes_shadow_step_count(ldrm, tmp_path):
     assert "ldrm_near" in _managed(obj)["shell"].data.attributes
     assert kind() == ("halftone", False, False, 1)
     assert watch.update_scene(scene) == []
+    # ... and one whose correction came from another version of the gain
+    me = _managed(obj)["shell"].data
+    me["ldrm_near_version"] = 0
+    assert (obj.data.name, "refit") in watch.update_scene(scene)
+    assert _managed(obj)["shell"].data["ldrm_near_version"] == ldrm.operators.eevee_shell.NEAR_VERSION
+    assert watch.update_scene(scene) == []
 
 
 @pytest.mark.parametrize("radius", [0.0, 0.06])  # the transparent shell, the halftone shell
