@@ -29,10 +29,9 @@ from .errors import ParameterError
 
 __all__ = ["HALFTONE_EXPONENT", "HALFTONE_MAX_CELLS", "HALFTONE_MIN_BLUR", "HALFTONE_MIN_EXPONENT", "HALFTONE_RADII",
            "LUMA", "REACH_BLOCKS", "REACH_FLOOR", "REACH_LEAK", "TWIN_TEXEL_PIXELS", "ShellLevels",
-           "reference_reach",
            "cell_reach", "dot_side", "film_pixel_radius", "halftone_cells", "halftone_cell_count",
-           "halftone_exponent", "near_exponent", "reach_blocks", "reach_gain", "shell_levels", "shell_mesh",
-           "transmission", "twin_resolution_limit", "uses_halftone"]
+           "halftone_exponent", "near_exponent", "reach_blocks", "reach_gain", "reference_reach", "shell_levels",
+           "shell_mesh", "transmission", "twin_resolution_limit", "uses_halftone"]
 
 # Rec.709 / sRGB luminance weights (the maps are linear Rec.709, manifest "colorspace"): the same weights as the
 # shell material's dot product (operators/eevee_shell.py), so the engine and the shader agree on Y.

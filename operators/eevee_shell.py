@@ -16,8 +16,8 @@
   (node_groups/halftone.py), under a twin with filtered soft shadows, so EEVEE draws its shadow pages once a
   frame instead of every sample (8 lights of 6 cm: 1.07x a plain light against 1.7-1.9x; issue 13, tenth
   session; the light's *Halftone Shell* setting off keeps the transparent shell). Cells whose receiver is close
-  to the shell open less (:func:`set_near`: EEVEE leaks through a shell near its receiver); Either way the Cycles output
-  is a plain Transparent BSDF, so Cycles renders exactly as without it;
+  to the shell open less (:func:`set_near`: EEVEE leaks through a shell near its receiver). Either way the
+  Cycles output is a plain Transparent BSDF, so Cycles renders exactly as without it;
 * shadow linking: every twin ignores the other lights' shells (EEVEE honours blocker collections; measured);
 * shadow detail from the view: EEVEE redraws a transparent caster's shadow pages every sample, so the twin's
   shadow map costs samples x pages. Its resolution limit (:func:`resolution_limit`) lets a shadow texel cover up
@@ -58,6 +58,7 @@ CORNER = 3.0 ** 0.5  # a cube corner is this far out per unit half-size
 KIND_KEY = "ldrm_shell_kind"  # on twin light data and shell meshes: "halftone" or "transparent"
 # on a halftone mesh: the version of ldrm_addon.shell.reach_gain its ldrm_near came from; another one is rebuilt
 NEAR_KEY, NEAR_VERSION = "ldrm_near_version", 1
+NEAR_PLACE = "ldrm_near_place"  # on a halftone mesh: where the light's users were when ldrm_near was found
 MODIFIER = "LDRM Halftone"     # the halftone shell's geometry nodes modifier
 HALF_KEY = "ldrm_shell_half"   # on twin light data: the shell's half-size it was built with
 TWIN_LIMIT = "ldrm_resolution_limit"  # on twin light data: the shadow resolution limit the view asks for (0: none)
@@ -68,15 +69,21 @@ VIEW_SPACING_DEG = 10.0  # rays from the light to find where it lands in view (4
 LIMIT_MAX = 2.0 * 2.0 ** 0.5 / 128
 
 
+def _own_parts(users) -> set:
+    """The objects using the light and everything parented to them (a torch's handle, its flame fan): what rays
+    from the light step past."""
+    parts = set(users)
+    for u in users:
+        parts.update(u.children_recursive)
+    return parts
+
+
 def _nearest_surface(scene, users) -> float:
     """Distance from the light to the nearest rendered surface, along 26 rays (faces, edges, corners), from
     every object using the light; what is parented to the light (a torch's handle, the flame fan) is skipped."""
     import mathutils
 
-    skip = set()
-    for u in users:
-        skip.add(u)
-        skip.update(u.children_recursive)
+    skip = _own_parts(users)
     depsgraph = bpy.context.evaluated_depsgraph_get()
     rays = [mathutils.Vector((x, y, z)).normalized() for x in (-1, 0, 1) for y in (-1, 0, 1) for z in (-1, 0, 1)
             if (x, y, z) != (0, 0, 0)]
@@ -135,10 +142,7 @@ def resolution_limit(scene, users, frames: int = 3) -> float:
         return 0.0
     n = int(np.ceil(4.0 * np.pi / np.radians(VIEW_SPACING_DEG) ** 2))
     dirs = [mathutils.Vector(d) for d in fibonacci_directions(n)]
-    skip = set()
-    for u in users:
-        skip.add(u)
-        skip.update(u.children_recursive)
+    skip = _own_parts(users)
     sample = sorted({int(round(f)) for f in np.linspace(scene.frame_start, scene.frame_end, max(1, frames))})
     current = scene.frame_current
     depth, dist, limits = [], [], []
@@ -358,10 +362,7 @@ def set_near(mesh, scene, users, half: float, radius: float) -> None:
     centres = np.zeros(3 * len(mesh.polygons), dtype=np.float32)
     mesh.polygons.foreach_get("center", centres)
     dirs, index = reach_blocks(centres.reshape(-1, 3).astype(np.float64) / half)
-    skip = set()
-    for u in users:
-        skip.add(u)
-        skip.update(u.children_recursive)
+    skip = _own_parts(users)
     depsgraph = bpy.context.evaluated_depsgraph_get()
     rho = np.zeros(len(dirs))
     for u in users:
@@ -378,7 +379,9 @@ def set_near(mesh, scene, users, half: float, radius: float) -> None:
     attr = mesh.attributes.get(halftone.NEAR_ATTR) or mesh.attributes.new(halftone.NEAR_ATTR, "FLOAT", "FACE")
     attr.data.foreach_set("value", near.astype(np.float32))
     mesh[NEAR_KEY] = NEAR_VERSION
+    mesh[NEAR_PLACE] = repr([_place(u) for u in users])
     mesh.update()
+
 
 def _exponent(light, scene) -> float:
     return halftone_exponent(light.shadow_soft_size, scene.eevee.shadow_step_count)
@@ -539,7 +542,8 @@ def refresh_view(light, scene) -> bool:
         sync_twin(t, light)
     half = next((float(t[HALF_KEY]) for t in twins if HALF_KEY in t), None)
     for me in {o.data for o in managed(light.ldrm.eevee_collection) if o.type == "MESH"}:
-        if me.get(KIND_KEY) == "halftone" and half:  # the light moved: what its cells shadow did too
+        moved = me.get(NEAR_PLACE) != repr([_place(u) for u in users])  # not for a camera or resolution change
+        if me.get(KIND_KEY) == "halftone" and half and moved:  # what its cells shadow moved with the light
             set_near(me, scene, users, half, light.shadow_soft_size)
     for o in managed(light.ldrm.eevee_collection):  # the halftone's response follows the shadow step count
         for m in o.modifiers:
