@@ -29,8 +29,8 @@ rates survives 10,000 steps alone (max |u| 0.23), and with the Smagorinsky term 
 Boundaries: bottom no-slip wall (halfway bounce-back; adiabatic for T). ``"open"``: the top and both sides are
 pressure boundaries (rho = 1, velocity and temperature extrapolated) by non-equilibrium extrapolation (Guo,
 Zheng & Shi 2002b), inside a sponge layer whose viscosity ramps up so eddies are damped before they reach them.
-A free-standing flame entrains air from its sides and sheds heat through the top; periodic sides were tried
-and rejected: they feed the flame's own heat back to it, which piles up and makes the whole domain drift.
+A free-standing flame entrains air from its sides and sheds heat through the top; periodic sides would feed
+the flame's own heat back to it, which piles up and makes the whole domain drift.
 Two open sides at the same pressure also let a uniform cross wind grow from round-off (nothing resists it), so
 the sponge damps the horizontal momentum toward still air, j_x -> (1 - sigma) j_x (Rayleigh damping); the
 vertical momentum is left free, so hot gas still leaves through the top.

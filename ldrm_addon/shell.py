@@ -40,70 +40,54 @@ LUMA = np.array([0.2126, 0.7152, 0.0722])
 BLACK = 1e-12
 # Tolerance of the twin's shadow detail: a shadow texel may cover up to this many render pixels (EEVEE's own
 # choice is 0.5-1 pixel). A transparent shadow caster is redrawn every sample, so the shell's shadow map costs
-# samples x pages; one level coarser than EEVEE's choice took 8 lights from 2.5x to about 1.55x a plain light's
-# render (docs/paper_parameters.md), with the pattern's correlation unchanged.
+# samples x pages; one level coarser than EEVEE's choice renders 8 lights at about 1.55x a plain light's time
+# instead of 2.5x, with the pattern's correlation unchanged.
+# Measured in the cost room, docs/design.md#twin-shadow-detail; re-measure: benchmarks/bench_render.py --only cost
 TWIN_TEXEL_PIXELS = 2.0
 
-# The halftone shell (issue 13, tenth session), for lights with a radius. EEVEE redraws a transparent caster's
-# shadow pages every sample, and a jittered light all of its pages every sample; an opaque caster under a light
-# with filtered (unjittered) soft shadows is drawn once a frame. So a soft light's shell is opaque geometry: each
-# cube face split into cells, each cell holding one opaque square whose area follows the map, placed at a random
-# point of its cell (a regular grid beats with the shadow map's texels: measured correlation 0.51 against 0.88).
+# The halftone shell, for lights with a radius. EEVEE redraws a transparent caster's shadow pages every sample,
+# and a jittered light all of its pages every sample; an opaque caster under a light with filtered (unjittered)
+# soft shadows is drawn once a frame. So a soft light's shell is opaque geometry: each cube face split into
+# cells, each cell holding one opaque square whose area follows the map, placed at a random point of its cell
+# (a regular grid beats with the shadow map's texels: measured correlation 0.51 against 0.88).
 # The light's soft shadow blurs the squares together when it spans several cells: the penumbra seen through the
 # shell spans about radius / half-size (0.2 at the usual 5 radii, 6 cells of a 64-cell face).
 HALFTONE_MIN_BLUR = 0.1   # radius / half-size below this (hard or nearly hard lights): the transparent shell
 HALFTONE_MAX_CELLS = 64   # cells per face edge at most (the penumbra spans 6+ of them at radius / half 0.2)
 # Below this exponent (HALFTONE_EXPONENT) EEVEE's response is no power law any more (it passes nearly everything
-# above x = 0.75) and no opening matches it: measured on the wall, the mean came out 0.78 / 0.38 of Cycles' at
-# 10 / 15 cm and 16 steps, against 0.99-1.02 wherever k >= 0.82. Such lights keep the transparent shell.
+# above x = 0.75) and no opening matches it: on the wall the mean comes out 0.78 / 0.38 of Cycles' at 10 / 15 cm
+# and 16 steps, against 0.99-1.02 wherever k >= 0.82. Such lights keep the transparent shell.
 HALFTONE_MIN_EXPONENT = 0.8
 # EEVEE's filtered soft shadow does not integrate over the light: it marches a few steps of a ray from a point
 # on the light towards the shading point through the shadow map of the light's centre, and a ray that any step
-# finds behind an occluder is shadowed. So a halftone of open fraction x passes about x ** k, not x (measured,
-# EEVEE 16 samples, shell at 5 radii; in the maps' range x = 0.4-1 one exponent fits within 0.02): k falls
-# with the light's radius (its rays sweep more cells) and with the scene's shadow step count. The halftone is
-# opened to tau ** (1 / k) so that it passes tau (``dot_side``). Measured on Blender 5.2, 1 ray (4 rays gave the
-# same at 6 steps: 0.353 against 0.354 at x = 0.5); x = 0.5 / 0.75 / 0.9 passed, 6 steps (EEVEE's default):
-# radius 2 cm 0.288 / 0.594 / 0.819, 3 cm 0.299 / 0.606 / 0.824, 6 cm 0.354 / 0.649 / 0.843, 10 cm 0.441 /
-# 0.711 / 0.878, 15 cm 0.554 / 0.797 / 0.918; 16 steps (Paper Settings MEDIUM / HIGH): 2 cm 0.333 / 0.633 /
-# 0.835, 3 cm 0.385 / 0.672 / 0.857, 5 cm (4 rays) 0.486 / 0.747 / 0.893, 6 cm 0.535 / 0.785 / 0.914, 10 cm
-# 0.692 / 0.898 / 0.970, 15 cm (4 rays) 0.744 / 0.938 / 0.989 (there x ** k fits poorly: the light passes
-# nearly everything above x = 0.75).
-# Jittered soft shadows pass x itself (0.494 / 0.748 / 0.898 at 6 cm) but redraw every page every sample.
+# finds behind an occluder is shadowed. So a halftone of open fraction x passes about x ** k, not x (in the maps'
+# range x = 0.4-1 one exponent fits within 0.02): k falls with the light's radius (its rays sweep more cells) and
+# with the scene's shadow step count, and does not depend on the shadow's ray count. The halftone is opened to
+# tau ** (1 / k) so that it passes tau (``dot_side``). Jittered soft shadows pass x itself, but redraw every page
+# every sample. At 16 steps and 10-15 cm x ** k fits poorly (HALFTONE_MIN_EXPONENT).
 HALFTONE_RADII = (0.02, 0.03, 0.06, 0.10, 0.15)
-HALFTONE_EXPONENT = {6: (1.83, 1.77, 1.54, 1.20, 0.82),   # k: mean of log(passed) / log(x) at x = 0.5, 0.75, 0.9
+# k = mean of log(passed) / log(x) at x = 0.5, 0.75, 0.9, per shadow step count (6 = EEVEE's default, 16 = Paper
+# Settings MEDIUM / HIGH), one per HALFTONE_RADII. Fitted to the box room's response table (Blender 5.2, EEVEE 16
+# samples, shell at 5 radii), docs/design.md#halftone-response; checked by tests/blender/test_eevee_shell.py
+# (test_soft_light_wall_pattern_matches_cycles_through_the_halftone).
+HALFTONE_EXPONENT = {6: (1.83, 1.77, 1.54, 1.20, 0.82),
                      16: (1.63, 1.41, 0.87, 0.40, 0.25)}
 
-# A receiver close to the shell sees through it more than its open fraction says (issue 13, eleventh session):
-# EEVEE's march towards the light has few steps behind a shell that is near the receiver, so a cell of open
-# fraction x passes about x ** (k g) instead of x ** k, with g falling as the receiver's "reach"
-# rho = (receiver distance) / (shell distance) along the ray, measured in the light's cube (max-norm) metric,
-# comes down to 1. Measured (6 cm light, 6 steps, a wall 30 cm away so the shell is clipped to rho = 1.92 there,
-# each cell opened to x = 0.3 / 0.5 / 0.7 / 0.85 and binned by rho): the fitted k(rho) / k(far) is about
-# 0.23-0.33 at rho 1.9-2.0, 0.39 at 2.15, 0.5 at 2.5, 0.61 at 3, 0.71 at 3.65, 0.8 at 4.5, 0.89 at 5.75, 0.93
-# at 7.5 and 1 from about 10, which (1 - A / rho) / (1 - A / 10) with A = 1.45 follows within 0.015 (a
-# least-squares pick over A, the power of rho and the reach it is 1 at; the first cut, (1 - 2 / rho^1.5) /
-# (1 - 2 / 8^1.5), was up to 0.07 high between rho 3 and 8 and left the wall 5 % bright there, an X along the
-# face's diagonals, where the max-norm reach is smallest for a given distance). The exponent table itself was
-# fitted to the whole view of a box room (the light 1.5 m above the floor and 3 m from the walls, its shell 5
-# radii, at least 5 cm), so it already holds the leak of every receiver there: the gain is 1 down to that room's
-# nearest receiver, its floor, F = 1.5 m / h (``reference_reach``: 5 for the 6 cm torch, 15 for 2 cm, 2 from
-# 15 cm), g = (1 - A / rho) / (1 - A / F) below it. So the table's own room renders as before at every radius.
-# Tried: F = 10 for the torch took that room's mean to 0.968 of Cycles' (1.002 before); F = 7, 0.987 (near wall
-# corr 0.949); F = 7 for every radius, 0.91 / 0.72 / 0.73 at 10 / 15 / 25 cm, and F = sqrt(1.5 x 3) / h, 0.97 /
-# 0.89 / 0.89 there, whose table already holds the leak of its near floor. F = 5 leaves the torch's near wall 6-8 %
-# bright between rho 3 and 5 (correlation 0.931 against 0.773 uncorrected and 0.949 at F = 7). Below
-# g = 0.45 the response is no power law (cells under x = 0.15 pass nothing), so g stops there (a floor of 0.15
-# made the foot 0.86 of the far wall's level where Cycles has 1.01). On that wall, with the torch map of frame 2,
-# the correction took EEVEE's level near the light's foot (rho < 2, over the far wall's) from 1.41 to 1.14
-# (Cycles: 1.02) and the pattern's correlation with Cycles from 0.77 to 0.93; a uniform halftone of tau = 0.5
-# passes 0.41-0.50 over the whole wall instead of 0.41-0.82. At 16 shadow steps EEVEE's response depends on the
-# reach everywhere (k about 0.2-0.5 below rho = 4, 1.3 at 10, 1.5 at 20): the same correction helps there
-# (correlation 0.55 -> 0.74) but does not fit it. Each cell's opening exponent 1 / k becomes (1 + n) / k with
-# n = 1 / g - 1 (``near_exponent``), found at set-up (and when the light moves) by one ray per block of cells
-# (``reach_blocks``).
+# A receiver close to the shell sees through it more than its open fraction says: EEVEE's march towards the
+# light has few steps behind a shell that is near the receiver, so a cell of open fraction x passes about
+# x ** (k g) instead of x ** k, with g falling as the receiver's "reach" rho = (receiver distance) / (shell
+# distance) along the ray, measured in the light's cube (max-norm) metric, comes down to 1:
+# g = (1 - A / rho) / (1 - A / F), at most 1 and at least REACH_FLOOR. F is the reach of the nearest receiver in
+# the room the exponent table was fitted to (``reference_reach``: its floor, 1.5 m / h; 5 for the 6 cm torch):
+# the table already holds the leak of every receiver there, so the gain is 1 from F on and that room renders as
+# the table says at every radius. Each cell's opening exponent 1 / k becomes (1 + n) / k with n = 1 / g - 1
+# (``near_exponent``), found at set-up (and when the light moves) by one ray per block of cells
+# (``reach_blocks``). The gain's shape was measured at EEVEE's 6 shadow steps for the 6 cm torch; at 16 steps the
+# response depends on the reach everywhere, and the same correction helps there but does not fit it.
+# A: fitted to k(rho) / k(far) on a wall 30 cm from a 6 cm light, within 0.015, docs/design.md#near-wall-correction;
+# checked by tests/blender/test_eevee_shell.py (test_a_wall_near_a_soft_light_is_lit_as_in_cycles).
 REACH_LEAK = 1.45   # A
-REACH_FLOOR = 0.45  # g never below this
+REACH_FLOOR = 0.45  # g never below this: below it the response is no power law (cells under x = 0.15 pass nothing)
 REACH_BLOCKS = 16   # rays per face edge (a block of cells shares its ray)
 # The exponent table's room: the light this far from its nearest receiver, the floor (m), its shell 5 radii, at
 # least 5 cm, at most the 15 cm light's (the table holds its last radius beyond).
@@ -144,7 +128,7 @@ def reach_gain(rho: ArrayLike, radius: float) -> NDArray[np.float64]:
 def near_exponent(rho: ArrayLike, radius: float) -> NDArray[np.float32]:
     """Per cell ``1 / reach_gain(rho, radius) - 1`` (0 for a far receiver, at most ``1 / REACH_FLOOR - 1``):
     the shell's face attribute ``ldrm_near``; the cell opens to ``tau ** ((1 + near) / k)``. A cell without the
-    attribute (a file from before) reads 0: no correction.
+    attribute reads 0: no correction.
 
     >>> [round(float(v), 4) for v in near_exponent([1.0, 5.0], 0.06)]
     [1.2222, 0.0]
