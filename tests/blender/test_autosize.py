@@ -1,4 +1,4 @@
-"""Auto Size in Blender (issue 6): the bake's map size follows the tolerance and what the camera can see, and
+"""Auto Size in Blender: the bake's map size follows the tolerance and what the camera can see, and
 the choice and its reasons are recorded in the manifest and on the light."""
 
 import json

@@ -1,4 +1,4 @@
-"""Batch baking (issue 5): ``blender -c ldrm bake`` / ``python operators/standalone.py bake``, render-farm chunks
+"""Batch baking: ``blender -c ldrm bake`` / ``python operators/standalone.py bake``, render-farm chunks
 compiled by the Flamenco job type, and bad input that gets a one-line reason and loses nothing."""
 
 import json

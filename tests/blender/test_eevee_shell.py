@@ -17,7 +17,7 @@ from test_eevee import FACTORS, _baked_light, _counts, _room, eevee_settings, rn
 
 # Keyframes are float32: relative rounding 6e-8 of energies of order 1-100.
 KEY_TOL = 1e-5
-# Issue 13: the EEVEE wall pattern (each engine's render divided by its plain light's) correlates >= 0.85 with
+# The goal: the EEVEE wall pattern (each engine's render divided by its plain light's) correlates >= 0.85 with
 # the Cycles one at the default noise frequency. Measured on this room at 64 x 64: 0.83 / 0.90 / 0.95 at 16 / 32 /
 # 64 EEVEE samples (the grain of stochastic transparency falls like 1 / sqrt(samples)). The test renders at
 # 128 x 128 with 4 samples and compares 4 x 4 pixel means (32 x 32): 0.900, against 0.890 at 48 x 48 with 32
@@ -541,12 +541,11 @@ def test_the_view_key_does_not_change_with_the_frame_but_with_the_animation(ldrm
     assert shell.view_key(scene, [obj]) == shell.view_key(scene, [obj])
 
 
-# A wall-mounted soft light (issue 13, eleventh session): the shell is clipped to 0.9 / sqrt 3 of the distance to
-# the wall, so the wall is 1.9 shell sizes away, where EEVEE's soft shadow leaks through the halftone; the cells
-# towards it open less (ldrm_addon.shell.reach_gain). Measured at 240 x 180 with 32 samples, the wall's level
-# within 3.3 shell sizes of the light over its level at 6.5-12 (each engine's LDRM render divided by its plain
-# light's): Cycles 0.996, EEVEE 1.072 with the correction, 1.280 without it (here, 96 x 72 and 8 samples:
-# 0.999, 1.077, 1.292).
+# A wall-mounted soft light: the shell is clipped to 0.9 / sqrt 3 of the distance to the wall, so the wall is 1.9
+# shell sizes away, where EEVEE's soft shadow leaks through the halftone; the cells towards it open less
+# (ldrm_addon.shell.reach_gain). Measured at 240 x 180 with 32 samples, the wall's level within 3.3 shell sizes
+# of the light over its level at 6.5-12 (each engine's LDRM render divided by its plain light's): Cycles 0.996,
+# EEVEE 1.072 with the correction, 1.280 without it (here, 96 x 72 and 8 samples: 0.999, 1.077, 1.292).
 NEAR_WALL_TOL = 0.15
 NEAR_WALL_SAMPLES = 8  # 16 gave the same levels within 0.011 (no stochastic transparency under the halftone)
 NEAR_REACH, FAR_REACH = (0.0, 3.3), (6.5, 12.0)

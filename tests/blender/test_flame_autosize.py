@@ -1,4 +1,4 @@
-"""Flame Auto Size in Blender (issue 6): the flame's lattice follows the fan's height on screen; the choice and
+"""Flame Auto Size in Blender: the flame's lattice follows the fan's height on screen; the choice and
 its reasons are in the manifest, on the light and in the panel."""
 
 import json

@@ -1,4 +1,4 @@
-"""The flame from every side (issue 12): no seam along its axis, no mirrored copies, whatever the camera's azimuth.
+"""The flame from every side: no seam along its axis, no mirrored copies, whatever the camera's azimuth.
 
 The flame alone over black (Cycles, 4 samples, an orthographic camera circling it). Per azimuth:
 

@@ -407,7 +407,7 @@ def test_coupling_keys_power_from_the_flame(ldrm, tmp_path):
 
 def test_an_old_material_with_tint_drivers_is_upgraded_in_place(ldrm, tmp_path):
     """A version-2 flame material (tint by three 'Averaged Value' drivers) becomes the current one, same data
-    block, its drivers gone (the light's colour is an attribute now)."""
+    block, its drivers gone (the current material reads the light's colour from an attribute)."""
     scene, obj = _scene(tmp_path, planes=2)
     assert bpy.ops.ldrm.bake_flame() == {"FINISHED"}
     fd = ldrm.operators.flame_data

@@ -1,4 +1,4 @@
-"""Where the flame sits (issue 12): on what it burns from, still while its light dances.
+"""Where the flame sits: on what it burns from, still while its light dances.
 
 * The dancing shadows move the light (keys on its delta location); the flame stays at the light's rest
   position, on its fuel (``operators/flame_data.hold_at_rest``).

@@ -1,4 +1,4 @@
-"""The flame as the viewer sees it, in context (issue 12): a torch from ``bpy.ops.ldrm.add_torch()`` 30 cm in
+"""The flame as the viewer sees it, in context: a torch from ``bpy.ops.ldrm.add_torch()`` 30 cm in
 front of the grey wall it lights, rendered with its fan and with the fan hidden.
 
 A flame is emissive and (nearly) transparent: it can only add light to what is behind it, and it is far brighter
@@ -23,7 +23,7 @@ import blender_helpers as bh
 
 RES = (48, 72)
 FRAME = 6
-WALL_GAP = 0.3        # m between the torch and the wall (issue 12)
+WALL_GAP = 0.3        # m between the torch and the wall, as a wall-mounted torch
 FLAME_ALPHA = 0.1     # a pixel belongs to the flame where its sprite's coverage exceeds this
 BRIGHT_MIN = 2.0      # brightest 10 % of the flame's pixels / the wall behind them, at least
 DARK_MAX = 0.02       # fraction of the flame's pixels darker than the wall without the fan, at most

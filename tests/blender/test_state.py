@@ -1,4 +1,4 @@
-"""State never goes stale (issue 13): after a re-bake, a new seed, an untick or a tick, both engines show the
+"""State never goes stale: after a re-bake, a new seed, an untick or a tick, both engines show the
 same light on the next render, with no second button press. Every entry point that puts a map on a light goes
 through operators/finish.py.
 

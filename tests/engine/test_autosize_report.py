@@ -1,4 +1,4 @@
-"""Auto size (issue 6: model only what a scene needs) and the speed-vs-error report."""
+"""Auto size (model only what a scene needs) and the speed-vs-error report."""
 
 import dataclasses
 import math

@@ -1,4 +1,4 @@
-"""The flame in its sprite (issue 12), baked through the command line as a user would: never cut by the sprite's
+"""The flame in its sprite, baked through the command line as a user would: never cut by the sprite's
 border at any size, fading as it cools before the top, and alive.
 
 * **Never cut.** ``bake-flame --width W --height H`` with every other option at its default: in every frame, for
@@ -24,8 +24,8 @@ from ldrm_addon.imageio import read_image
 pytest.importorskip("OpenImageIO")
 
 ROOT = Path(__file__).resolve().parents[2]
-EDGE_MAX = 0.02      # alpha on the sprite's outer row and column (issue 12)
-LIVE_MIN = 0.02      # per-pixel alpha std where the mean alpha > 0.1 (issue 12)
+EDGE_MAX = 0.02      # alpha on the sprite's outer row and column, at most
+LIVE_MIN = 0.02      # per-pixel alpha std where the mean alpha > 0.1, at least
 FRAMES = 48
 # (model, width, height): None keeps the default size (128 x 256). The LBM costs ~0.1 s per frame at 48 x 96
 # on two cores, so its sizes stay small.

@@ -1,5 +1,5 @@
 """The same flame on another lattice (flame_size.rescale), the lattice a scene needs (choose_height) and the flame
-part of the speed-vs-error report (issue 6)."""
+part of the speed-vs-error report."""
 
 import dataclasses
 import math

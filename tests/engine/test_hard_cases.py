@@ -1,4 +1,4 @@
-"""Numerical hard cases (issue 6): huge times, degenerate directions, extreme temperatures and parameters; every
+"""Numerical hard cases: huge times, degenerate directions, extreme temperatures and parameters; every
 output finite and bounded, bad input refused with a clear error."""
 
 import dataclasses

@@ -23,8 +23,8 @@ TOL_ROUNDOFF = 1e-12
 TOL_FLOAT32 = 5e-6
 # Range of a single octave: the analytic bounds NOISE3_BOUND and NOISE4_BOUND (perlin's module docstring), checked
 # in test_range_bound_is_the_best_case_blend. Measured over 1.5e5 points: noise3 [-0.95, 0.93], noise4
-# [-1.05, 1.05]; the largest 4D value a search found is 1.2549 (NOISE4_FOUND, seed 0), above the +-1.1 this
-# project used to document.
+# [-1.05, 1.05]; the largest 4D value a search found is 1.2549 (NOISE4_FOUND, seed 0): one octave can exceed
+# +-1.1.
 NOISE4_FOUND = ((-294.48621806691557, -6195.527883695845, -5054.8922785619925, 5417.646003052299), 1.254881352785)
 # The maximisers of the best-case blend sum_c w_c(p) (|d_c|_1 - min_i |d_c,i|) (L-BFGS-B from 300 starts, scipy
 # 1.17.1) and its maxima, to the digits printed.

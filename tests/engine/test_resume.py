@@ -1,4 +1,4 @@
-"""Resume, reuse, render-farm chunks and parallel baking (issue 5): a bake that stops part-way and runs again
+"""Resume, reuse, render-farm chunks and parallel baking: a bake that stops part-way and runs again
 finishes without recomputing valid frames, never leaves a truncated frame, and gives the same bytes as one
 uninterrupted bake."""
 
@@ -121,8 +121,8 @@ def test_parallel_bake_gives_the_same_bytes(tmp_path, reference):
 
 
 def test_parallel_bake_applies_the_write_options_like_a_serial_one(tmp_path, reference):
-    """Serial and parallel frames go through one write function (bake.write_frame) with the same options: the
-    worker used to write with the defaults only."""
+    """Serial and parallel frames go through one write function (bake.write_frame) with the same options: a
+    worker's files carry the options asked for, not the defaults."""
     options = {"compression": "piz", "colorspace": "Linear Rec.709", "straight_alpha": True}
     serial, parallel = tmp_path / "serial", tmp_path / "parallel"
     bake_ldrm(PARAMS, serial, 1, 6, write_options=options)

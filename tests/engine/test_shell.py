@@ -211,8 +211,8 @@ def test_halftone_cells_refuse_a_bad_count(cells):
 
 
 # k(rho) / k(rho = 10) fitted to what a uniform halftone passed on a wall 30 cm from a 6 cm light (6 steps;
-# docs/paper_parameters.md); the gain is that relative to its value at the light's reference reach, above its
-# floor, 1 beyond.
+# docs/design.md#near-wall-correction); the gain is that relative to its value at the light's reference reach,
+# above its floor, 1 beyond.
 MEASURED_GAIN = {2.15: 0.39, 2.5: 0.50, 3.0: 0.61, 3.65: 0.71, 4.5: 0.80, 5.75: 0.89, 7.5: 0.93, 10.0: 1.0}
 TORCH = 0.06
 
