@@ -6,8 +6,8 @@
 Bakes ``--frames`` consecutive frames at the default parameters (or a preset's) for each size (after one
 warm-up frame, so the one-off set-up of directions and noise layers is reported separately) and prints a table
 with the max lookup error of each size. The size Auto Size picks for ``--tolerance`` is added and marked. The
-goals (issues 2 and 6): compute no longer than writing at the default size, and at the torch preset's Auto Size
-for max error 1e-3.
+targets: compute no longer than writing at the default size, and at the torch preset's Auto Size for max error
+1e-3.
 """
 
 import argparse

@@ -1,5 +1,5 @@
-"""Cycles render cost of LDRM lights counted in instructions, not seconds (docs/paper_parameters.md, "Cycles: what
-an LDRM light costs, counted in instructions").
+"""Cycles render cost of LDRM lights counted in instructions, not seconds (the results:
+docs/design.md#cycles-instruction-counts).
 
     .venv/blender-5.2/bin/python benchmarks/bench_cycles_instructions.py [--variants plain,noise,ldrm,...]
                                                                          [--samples 16] [--jobs 2]
@@ -15,13 +15,13 @@ under valgrind; ``--jobs`` run side by side (instruction counts do not depend on
 ``--by-function`` counts one render per variant and sums cachegrind's per-function counts instead: the Cycles
 render functions (``ccl::`` less scene sync and shader compilation). These repeat within 0.03 % between runs
 (the render is single-threaded with a fixed seed), where the whole process moves by up to 1 %, so small changes
-to the lookup are compared this way (issue 13, eighth session).
+to the lookup are compared this way.
 
 Variants: plain point lights; ``noise`` the procedural Noise 4D light tree; ``ldrm`` LDRM lights with a 64-texel
 map; ``image`` the LDRM light tree with a constant UV (the image read and tree alone); ``shell`` LDRM lights with
-the EEVEE Shadow Shell set up (since the sixth session of issue 13 the helpers render only in EEVEE,
-operators/eevee_watch.py, so this measures what a Cycles render of such a file costs now: the same as ``ldrm``;
-the helpers' own cost, 0.25 of a plain render when Cycles rendered them, is in docs/paper_parameters.md).
+the EEVEE Shadow Shell set up. The helpers render only in EEVEE (operators/eevee_watch.py), so this measures what
+a Cycles render of such a file costs: the same as ``ldrm``. Rendered by Cycles, the helpers would add 0.25 of a
+plain render (docs/design.md#cycles-instruction-counts).
 """
 
 import argparse

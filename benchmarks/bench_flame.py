@@ -15,7 +15,7 @@
   Smagorinsky model on (the default) and off. MLUPS = W * H * steps / s / 1e6.
 
 Every time is the best of ``--repeats`` runs (the median is printed too): on a shared machine the best run is
-the closest to the machine's capability. Goal of the issue: >= 60 MLUPS for float32 in numpy.
+the closest to the machine's capability. The target: >= 60 MLUPS for float32 in numpy (GOAL_MLUPS).
 
 The last block measures the array-layout effect the solver is built around: numpy copies an input that may
 overlap the output, and the rows of one C-contiguous array "touch", so the solver's rows have a 64-byte gap

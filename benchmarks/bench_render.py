@@ -241,8 +241,9 @@ def section_cost(args, tmp):
         vs += [add_variant(scene, f"spots {c}", n, radius=r, spots=c, map_file=maps[64]) for c in spot_counts]
         vs.append(add_variant(scene, "shell", n, radius=r, shell=True, map_file=maps[64]))
         if "cycles" in args.engines:
-            # Cycles draws nothing of the EEVEE helpers but pays for them (twins' shadow links, the shells'
-            # transparent hits: docs/paper_parameters.md); one cluster variant and the shell show what
+            # Cycles draws nothing of the EEVEE helpers and, as they render only in EEVEE
+            # (operators/eevee_watch.py), does not pay for them: one cluster variant and the shell show it
+            # (exact counts: benchmarks/bench_cycles_instructions.py)
             names = ["plain", "noise 4D"] + [f"map {s}" for s in maps] + [f"spots {c}" for c in spot_counts[:1]]
             cyc[n] = paired_ratios(scene, vs, names + ["shell"], args.rounds)
             print(f"  {n} light(s): Cycles plain {cyc[n]['plain_s']:.2f} s CPU", flush=True)
