@@ -4,7 +4,7 @@ modulate).
 
 Outdated is decided from the bake itself, not from a stamp: the parameters in the bake folder's
 ``manifest.json`` are compared with what a bake would use now (the light's settings and the scene's fps and
-frame range). So a bake made by the command line, on a farm or in another session is judged the same way, and
+frame range). So a bake made by the command line, on a farm or in another Blender process is judged the same way, and
 the Blender-side bake code needs no hook. Manifests are read once per change of their modification time.
 """
 
