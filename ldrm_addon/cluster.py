@@ -1,10 +1,11 @@
 """A cluster of spot lights that approximates an LDRM frame: the LDRM for renderers without light node trees.
 
-EEVEE ignores light node trees (docs/paper_parameters.md; tests/blender/test_eevee.py), so it cannot project the radiance cube map. It does render spot lights
-with real shadows, and a spot of power P emits, toward a direction at angle theta from its axis, exactly what a
-point light of power P emits times Blender's spot attenuation (Cycles ``spot_light_attenuation`` in
-``intern/cycles/kernel/light/spot.h``; EEVEE ``Light::shape_parameters_set``, ``spot_mul`` / ``spot_bias``;
-measured on renders to 0.01 % mean, 0.9 % max, in both engines):
+EEVEE ignores light node trees (docs/design.md#spot-cluster; tests/blender/test_eevee.py), so it cannot project
+the radiance cube map. It does render spot lights with real shadows, and a spot of power P emits, toward a
+direction at angle theta from its axis, exactly what a point light of power P emits times Blender's spot
+attenuation (Cycles ``spot_light_attenuation`` in ``intern/cycles/kernel/light/spot.h``; EEVEE
+``Light::shape_parameters_set``, ``spot_mul`` / ``spot_bias``; measured on renders to 0.01 % mean, 0.9 % max, in
+both engines):
 
     a(theta) = smoothstep((cos theta - cos(size / 2)) / ((1 - cos(size / 2)) * blend))
     smoothstep(x) = 3 x^2 - 2 x^3 on [0, 1], 0 below, 1 above
@@ -25,7 +26,7 @@ one product B^T Omega L and a small N x N NNLS (Lawson and Hanson 1974, chapter 
 warm-started from the previous frame's active set).
 
 The fit's fidelity is limited by the cluster's angular resolution, not by the map: see
-:func:`fit_correlation` and ``docs/paper_parameters.md`` for measured correlations against noise frequency.
+:func:`fit_correlation` and ``docs/design.md#spot-cluster`` for measured correlations against noise frequency.
 """
 
 from __future__ import annotations
@@ -246,7 +247,7 @@ class SpotCluster:
         """Which spots emit toward any of ``directions`` (light-local, shape (n, 3)), shape (count,).
 
         A spot whose cone holds no direction in which something is shadowed needs no shadow map: EEVEE's shadow
-        maps take most of its render time (docs/paper_parameters.md), so such spots render shadowless at no
+        maps take most of its render time (docs/design.md#spot-cluster), so such spots render shadowless at no
         loss (operators/eevee.py decides the directions by casting rays in the scene).
 
         Examples

@@ -122,17 +122,17 @@ def _reset(tree: bpy.types.NodeTree, sockets) -> None:
 
 
 def _build_uv(tree: bpy.types.NodeTree) -> None:
-    """Version 4: 22 nodes a lookup, each one Cycles shader node (version 3 took 24 nodes / 28 shader nodes,
-    version 2 27 / 31, version 1 35), and cheaper ones. Cycles' interpreter costs more per node than the
-    arithmetic: in the cost room a float Mix costs 4.5 M instructions a render, a Math node 5.4 M (3.3 / 6.5 M in
-    Blender 4.5), and Separate / Combine XYZ compile to one shader node per component where Separate / Combine
-    Color (RGB) are one. So the picks, "Y", -z and both multiply-adds are Mix nodes, the divisors are picked
-    straight from the components (no M and |M| first), one Map Range (a division and a multiply-add) gives v, and
-    the components go in and out through the Color nodes; 13 of the 22 are Mix nodes. Checked in float32 against
-    ``CubeLayout.direction_to_pixel`` at 200,000 random directions and every edge and corner tie for seven
-    layouts: the same face everywhere, UV within 1.5e-7 (4e-4 of a texel on a 1024 face; version 3: 1.1e-7);
+    """The lookup in 22 nodes, each one Cycles shader node, of the cheapest kinds that do the job. Cycles'
+    interpreter costs more per node than the arithmetic: in the cost room a float Mix costs 4.5 M instructions a
+    render, a Math node 5.4 M (3.3 / 6.5 M in Blender 4.5), and Separate / Combine XYZ compile to one shader node
+    per component where Separate / Combine Color (RGB) are one. So the picks, "Y", -z and both multiply-adds are Mix
+    nodes, the divisors are picked straight from the components (no M and |M| first), one Map Range (a division and
+    a multiply-add) gives v, and the components go in and out through the Color nodes; 13 of the 22 are Mix nodes.
+    Checked in float32 against ``CubeLayout.direction_to_pixel`` at 200,000 random directions and every edge and
+    corner tie for seven layouts: the same face everywhere, UV within 1.5e-7 (4e-4 of a texel on a 1024 face);
     tests/blender/test_projection.py evaluates the built group node by node and checks it in renders. The
-    instruction counts are in docs/paper_parameters.md."""
+    instruction counts: docs/design.md#cycles-instruction-counts; re-measure:
+    benchmarks/bench_cycles_instructions.py --by-function. A change of the nodes bumps ``UV_VERSION``."""
     _reset(tree, _UV_SOCKETS)
     iface = {i.name: i for i in tree.interface.items_tree if i.item_type == "SOCKET"}
     iface["Face Size"].default_value, iface["Face Size"].min_value = 64.0, 1.0

@@ -653,7 +653,7 @@ def test_a_wall_near_a_soft_light_is_lit_as_in_cycles(ldrm, tmp_path):
     plain_e = bh.luminance(bh.render_plain(tmp_path / "e_plain.exr", obj))
     pattern_e = bh.luminance(bh.render(tmp_path / "e_ldrm.exr")) / plain_e
     level_c, level_e = _near_level(pattern_c, reach, sees), _near_level(pattern_e, reach, sees)
-    # the same cells with every correction taken out (as a file from before it): EEVEE leaks near the wall
+    # the same cells with every near correction taken out (ldrm_near = 0): EEVEE leaks near the wall
     attr = shell.data.attributes["ldrm_near"]
     attr.data.foreach_set("value", np.zeros(len(attr.data), dtype=np.float32))
     shell.data.update()
