@@ -18,7 +18,7 @@ import blender_helpers as bh
 
 # Keyframes are float32: relative rounding 6e-8 of energies of order 1-100.
 KEY_TOL = 1e-5
-# Issue: the EEVEE wall pattern (normalised) correlates >= 0.8 with the Cycles render at the default frequency.
+# The goal: the EEVEE wall pattern (normalised) correlates >= 0.8 with the Cycles render at the default frequency.
 MIN_WALL_CORRELATION = 0.8
 # The fit keeps the map's mean to 0.1 % (engine test); EEVEE's and Cycles' plain point lights agree to 0.2 % on
 # this room (measured 0.6211 / 0.6221); what is left is pattern detail the cluster cannot resolve.

@@ -11,7 +11,7 @@ import blender_helpers as bh
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 DOC = os.path.join(ROOT, "docs", "paper_parameters.md")
-# Issue: the 10-90 % penumbra width is within 20 % of the geometric prediction. Measured here: Cycles 0.998-1.01
+# The goal: the 10-90 % penumbra width is within 20 % of the geometric prediction. Measured here: Cycles 0.998-1.01
 # x, EEVEE (4 rays, 16 steps) 1.02-1.03 x.
 PENUMBRA_TOL = 0.20
 # Geometry of the penumbra scene: light 2 m above the floor, occluder edge 1 m above it.

@@ -18,14 +18,14 @@ W, H = 128, 64                 # panorama: 2.8 degrees a pixel
 # A pixel filter this narrow puts every sample at the pixel centre, so a pixel shows the direction that
 # equirect_directions() gives it instead of an average over its footprint (which mixes faces at an edge).
 SHARP_FILTER = 0.01
-FACE_HIT_MIN = 0.99            # issue: >= 99 % of pixels on the predicted face (99.97 % measured with a direction-coded atlas)
+FACE_HIT_MIN = 0.99            # goal: >= 99 % of pixels on the predicted face (99.97 % measured with a direction-coded atlas)
 FACE_HIT_AWAY_MIN = 0.999      # beyond EDGE_MARGIN_DEG from an edge, the face choice is not in doubt at all
 EDGE_MARGIN_DEG = 3.0
-ROLL_SAME_MIN = 0.97           # issue: >= 97 % of pixels classify the same after a 90-degree turn
-FRAME_DIFF_MIN = 0.02          # issue: frames 1 and 10 differ by > 2 % mean abs relative difference ...
+ROLL_SAME_MIN = 0.97           # goal: >= 97 % of pixels classify the same after a 90-degree turn
+FRAME_DIFF_MIN = 0.02          # goal: frames 1 and 10 differ by > 2 % mean abs relative difference ...
 FRAME_DIFF_NOISE_FACTOR = 5.0  # ... and by 5 x more than two renders of one frame with other sampling seeds
 SAME_RENDER_MAX = 1e-4         # same frame, same seed: Cycles on the CPU repeats itself
-ROOM_RATIO_TOL = 0.05          # issue: a closed room is as bright with LDRM on as off, within 5 %
+ROOM_RATIO_TOL = 0.05          # goal: a closed room is as bright with LDRM on as off, within 5 %
 # Render / engine sample, largest channel error relative to the pixel's luminance. Direct light from a point
 # light is noise-free and the sharp filter samples each pixel's centre direction, so what is left is float
 # rounding (measured: mean 5e-5, 99th percentile 7e-4); the smoke script, with Blender's default 1.5 px filter, saw 0.4 %.

@@ -24,7 +24,7 @@ TOL_EXACT_FIT = 1e-4
 # ~0.1 %, measured 0.9993-0.9996 at N = 128).
 TOL_MEAN = 5e-3
 # Sphere correlation of the fit at the default frequency: measured 0.89-0.92 (N = 128, frames 1, 24, 48, size
-# 32); the issue asks for >= 0.8 in the rendered room, so the engine must give clearly more.
+# 32); the rendered room must reach >= 0.8 (tests/blender/test_eevee.py), so the engine must give clearly more.
 MIN_CORRELATION = 0.85
 
 

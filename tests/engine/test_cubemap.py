@@ -146,7 +146,7 @@ def test_faces_follow_opengl_table():
         assert m[name]["right"] == unit(sc, sc_sign)
         assert m[name]["down"] == unit(tc, tc_sign)
         assert list(FACE_BASIS[name][1]) == unit(sc, sc_sign)
-    # Spelled out for the two the issue names.
+    # +X spelled out: right = -Z, down = -Y (OpenGL's cube-map convention).
     assert m["+X"]["right"] == [0, 0, -1] and m["+X"]["down"] == [0, -1, 0]
 
 

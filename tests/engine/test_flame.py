@@ -30,7 +30,7 @@ TOL_HALF = 2.0 ** -11
 # Translation invariance / reflecting walls: the same flame anywhere in the lattice holds the same heat to
 # float32 round-off (measured 7e-8 of the peak).
 TOL_SHIFT = 1e-5
-# Loop seam: the last -> first difference within 1.5x the median frame-to-frame difference (the issue's bound).
+# Loop seam: the last -> first difference within 1.5x the median frame-to-frame difference (the required bound).
 SEAM_FACTOR = 1.5
 # Listing 1 as written, lengths in the sprite's own pixels, no edge fade: the mechanism tests' flame.
 LISTING = dict(sway=0.0, design_width=0, design_height=0, edge_fade=0.0)

@@ -1,5 +1,6 @@
 """Tests of ldrm_addon.lbm, the D2Q9 MRT + Smagorinsky flow with a D2Q5 temperature: conservation, the physics it
-claims (viscosity, Guo forcing, bounded temperature), the hard cases of the issue and the stable-region checks."""
+claims (viscosity, Guo forcing, bounded temperature), the hard cases (tau near 1/2, the strongest source, buoyancy
+at the Mach limit) and the stable-region checks."""
 
 import math
 
@@ -12,7 +13,7 @@ from ldrm_addon.lbm import (CX, CY, TAU_MIN, U_HARD, U_MAX, WEIGHTS, WEIGHTS5, L
                             exact_sum_float32)
 
 # Mass in a closed box: bounce-back returns every population, the collision conserves the zeroth moment, so only
-# float32 round-off remains (measured: 3e-9 relative after 10,000 heated steps). The issue's bound:
+# float32 round-off remains (measured: 3e-9 relative after 10,000 heated steps). The required bound:
 TOL_MASS = 1e-5
 # Shear-wave decay against exp(-nu k^2 t): second-order lattice error at k = pi / 32, measured 0.1 %.
 TOL_VISCOSITY = 5e-3

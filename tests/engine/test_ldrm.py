@@ -15,7 +15,7 @@ from ldrm_addon.params import LdrmParams
 from ldrm_addon.perlin import NOISE4_BOUND, ImprovedNoise, fbm_weights
 
 # Energy preservation is one float64 division of float32 pixels: the weighted mean carries float32 round-off
-# (6e-8 relative per pixel, averaging out), measured <= 4e-8. The issue asks for 1e-5.
+# (6e-8 relative per pixel, averaging out), measured <= 4e-8. Required: 1e-5.
 TOL_ENERGY = 1e-5
 # A frame against the formula of the ldrm module docstring evaluated in float64 with the exact blackbody
 # colours: the frame's float32 heat is good to ~1e-6 (TimeSlicedFbm4, tanh) and its colour comes from a
