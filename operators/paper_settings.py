@@ -3,14 +3,14 @@
 The paper's renderer has a multi-sampled cube shadow map (1 to 257 samples, an adjustable penumbra width, cube
 faces of 256 to 1024 texels), optional anti-aliasing, LDRM cube maps of 256 to 1024 texels and 1 to 8 lights.
 Blender 5.0 ray-traces shadows in Cycles and uses virtual shadow maps in EEVEE, so each parameter maps to the
-closest control; ``docs/paper_parameters.md`` gives the table and the measurements behind each choice:
+closest control; ``docs/design.md#quality-levels`` gives the table and the measurements behind each choice:
 
 * shadow samples N: Cycles path samples (one shadow ray per sample; adaptive sampling off so the count is N);
   EEVEE ``shadow_ray_count = min(N, 4)`` rays per pixel per TAA sample, ``taa_render_samples = ceil(N / rays)``,
   ``shadow_step_count`` 16 (1 at N = 1: the paper's one-sample shadow is hard);
 * penumbra width: the light's radius r (``shadow_soft_size``), in both engines and on the EEVEE spots; the 10-90 %
   penumbra behind an occluder at distance a from the light, on a receiver at distance b, is 1.374 r (b - a) / a;
-* shadow map size S: EEVEE has no cube-map size any more; ``use_absolute_resolution`` with
+* shadow map size S: EEVEE's virtual shadow maps have no cube-map size; ``use_absolute_resolution`` with
   ``shadow_maximum_resolution = 2 / S`` caps the shadow texel at 1 m from the light at a cube face of S texels
   (measured: a hard edge 2 m from the light blurs over 10.5 / 5.5 / 3.0 mm at S = 256 / 512 / 1024). Cycles
   traces shadow rays: nothing to set;
