@@ -25,11 +25,11 @@ luminance 1 (the values are colour-science 0.4.7's, tabulated in ``tests/engine/
     ``"hue"``           8.81    8.07    6.45    3.74   0.004
     ================  ======  ======  ======  ======  ======
 
-"add white" is ``gamut="clip"``, the table's mapping before ``"hue"``: it moves the colour straight toward D65 in
-xy, which keeps the dominant wavelength but loses much more purity, and adds blue below 890 K (the green channel
-binds first there). The per-channel clip keeps red and green and so turns the hue toward yellow. Minimising
-CIEDE2000 along the edge everywhere would gain a further 0.1-0.5 (800-1500 K) at the price of a hue shift of up to 3
-degrees; keeping the hue where the guarantee allows was preferred.
+"add white" is ``gamut="clip"``: it moves the colour straight toward D65 in xy, which keeps the dominant
+wavelength but loses much more purity, and adds blue below 890 K (the green channel binds first there). The
+per-channel clip keeps red and green and so turns the hue toward yellow. Minimising CIEDE2000 along the edge
+everywhere would gain a further 0.1-0.5 (800-1500 K) at the price of a hue shift of up to 3 degrees; the default
+keeps the hue where the guarantee allows instead.
 
 References
 ----------

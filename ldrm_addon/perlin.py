@@ -276,7 +276,8 @@ class ImprovedNoise:
 
     def noise4(self, x: ArrayLike, y: ArrayLike, z: ArrayLike, w: ArrayLike, dtype=np.float64) -> NDArray:
         """4D improved gradient noise at scattered points, within +-NOISE4_BOUND (see the module docstring; the
-        real noise was found to reach 1.255). Values, first and second derivatives are continuous (quintic fade)."""
+        real noise reaches 1.2549, NOISE4_FOUND in tests/engine/test_perlin.py). Values, first and second
+        derivatives are continuous (quintic fade)."""
         x, y, z, w = np.broadcast_arrays(*(np.asarray(v, dtype=np.float64) for v in (x, y, z, w)))
         _check_finite("noise4", x, y, z, w)
         (X, fx), (Y, fy), (Z, fz), (W, fw) = (_split(v, dtype) for v in (x, y, z, w))
