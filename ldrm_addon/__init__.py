@@ -4,4 +4,4 @@ This package never imports ``bpy`` or ``mathutils``: it runs in a plain Python p
 as well as inside Blender, where the extension's ``operators`` and ``node_groups`` call it.
 """
 
-__version__ = "0.2.0"  # 0.2: hue-keeping gamut mapping of cool colours (old bakes are not reused)
+__version__ = "0.2.0"  # part of every bake's job key: frames baked by another version are not reused
