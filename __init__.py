@@ -12,10 +12,10 @@ _modules = []
 def _load():
     import importlib
 
-    from . import node_groups, operators, ui
+    from . import node_groups, operators, preferences, ui
     from .operators import properties
 
-    mods = [properties, node_groups, operators, ui]
+    mods = [preferences, properties, node_groups, operators, ui]
     if _modules:  # "Reload Scripts" or re-enabling: pick up edited code
         mods = [importlib.reload(m) for m in mods]
     _modules[:] = mods

@@ -23,7 +23,7 @@ class _LightPanel:
     bl_context = "data"
 
 
-class DATA_PT_ldrm(_LightPanel, bpy.types.Panel):
+class LDRM_PT_light(_LightPanel, bpy.types.Panel):
     bl_label = "LDRM Fire Light"
 
     @classmethod
@@ -69,16 +69,17 @@ class DATA_PT_ldrm(_LightPanel, bpy.types.Panel):
         draw_status(layout, context.light, context.scene)  # frames, size, time; flags an outdated bake
 
 
-class DATA_PT_ldrm_eevee(_LightPanel, bpy.types.Panel):
+class LDRM_PT_eevee(_LightPanel, bpy.types.Panel):
     """EEVEE shows the LDRM through a shadow shell or a spot cluster (operators/eevee.py); paper quality levels."""
 
     bl_label = "EEVEE and Paper Settings"
-    bl_parent_id = "DATA_PT_ldrm"
+    bl_parent_id = "LDRM_PT_light"
     bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
-        from .operators.eevee import cluster_spots, is_stale
-        from .operators.eevee_shell import managed, view_changed
+        from .operators.eevee_helpers import EeveeHelpers
+        from .operators.eevee_shell import view_changed
+        from .operators.eevee_watch import enabled as upkeep_on
 
         layout = self.layout
         layout.use_property_split = True
@@ -97,23 +98,25 @@ class DATA_PT_ldrm_eevee(_LightPanel, bpy.types.Panel):
         sub.enabled = s.eevee_active
         sub.operator("ldrm.eevee_disable", icon="X", text="Remove")
         if s.eevee_active:
-            spots = len(cluster_spots(light))
+            helpers = EeveeHelpers(light)
+            spots = len(helpers.spots())
             layout.label(text=(f"{spots} spots in EEVEE" if spots else "Shadow shell in EEVEE") +
-                         "; the point light renders in Cycles" if spots or managed(s.eevee_collection) else
+                         "; the point light renders in Cycles" if spots or helpers.shell_objects() else
                          "EEVEE shows nothing yet: update")
-            if is_stale(light):
-                layout.label(text="Energy, colour or strength changed: update the cluster", icon="ERROR")
+            then = "EEVEE follows by the next render" if upkeep_on() else "press Update EEVEE"
+            if helpers.power_changed():
+                layout.label(text=f"Energy, colour or strength changed: {then}", icon="INFO")
             elif view_changed(light, context.scene):
-                layout.label(text="Camera, resolution or light moved: update (shadow detail follows them)",
+                layout.label(text=f"Camera, resolution or light moved: {then} (shadow detail follows them)",
                              icon="INFO")
         layout.operator_menu_enum("ldrm.paper_settings", "quality", icon="PRESET")
 
 
-class DATA_PT_ldrm_flame(_LightPanel, bpy.types.Panel):
+class LDRM_PT_flame(_LightPanel, bpy.types.Panel):
     """Flame sprites on a fan of planes at the light (operators/flame.py), and the light's coupling to them."""
 
     bl_label = "LDRM Flame"
-    bl_parent_id = "DATA_PT_ldrm"
+    bl_parent_id = "LDRM_PT_light"
     bl_options = {"DEFAULT_CLOSED"}
 
     def draw_header(self, context):
@@ -148,11 +151,11 @@ class DATA_PT_ldrm_flame(_LightPanel, bpy.types.Panel):
             layout.label(text=f"Baked flame frames {s.baked_first}-{s.baked_last}")
 
 
-class DATA_PT_ldrm_flame_simulation(_LightPanel, bpy.types.Panel):
+class LDRM_PT_flame_simulation(_LightPanel, bpy.types.Panel):
     """Every other flame parameter the chosen model reads (generated from the engine's FlameParams)."""
 
     bl_label = "Simulation"
-    bl_parent_id = "DATA_PT_ldrm_flame"
+    bl_parent_id = "LDRM_PT_flame"
     bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
@@ -167,5 +170,5 @@ class DATA_PT_ldrm_flame_simulation(_LightPanel, bpy.types.Panel):
                 col.prop(s, name)
 
 
-classes = (DATA_PT_ldrm, DATA_PT_ldrm_eevee, DATA_PT_ldrm_flame, DATA_PT_ldrm_flame_simulation)
+classes = (LDRM_PT_light, LDRM_PT_eevee, LDRM_PT_flame, LDRM_PT_flame_simulation)
 register, unregister = bpy.utils.register_classes_factory(classes)

@@ -24,18 +24,16 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .blackbody import LUMINANCE_REC709
 from .cubemap import FACE_BASIS, FACE_NAMES, CubeLayout
 from .errors import ParameterError
 
 __all__ = ["HALFTONE_EXPONENT", "HALFTONE_MAX_CELLS", "HALFTONE_MIN_BLUR", "HALFTONE_MIN_EXPONENT", "HALFTONE_RADII",
-           "LUMA", "REACH_BLOCKS", "REACH_FLOOR", "REACH_LEAK", "TWIN_TEXEL_PIXELS", "ShellLevels",
+           "REACH_BLOCKS", "REACH_FLOOR", "REACH_LEAK", "TWIN_TEXEL_PIXELS", "ShellLevels",
            "cell_reach", "dot_side", "film_pixel_radius", "halftone_cells", "halftone_cell_count",
            "halftone_exponent", "near_exponent", "reach_blocks", "reach_gain", "reference_reach", "shell_levels",
            "shell_mesh", "transmission", "twin_resolution_limit", "uses_halftone"]
 
-# Rec.709 / sRGB luminance weights (the maps are linear Rec.709, manifest "colorspace"): the same weights as the
-# shell material's dot product (operators/eevee_shell.py), so the engine and the shader agree on Y.
-LUMA = np.array([0.2126, 0.7152, 0.0722])
 # Below this peak luminance a map is black: the shell is then opaque and the light's power 0, never a 0 / 0.
 BLACK = 1e-12
 # Tolerance of the twin's shadow detail: a shadow texel may cover up to this many render pixels (EEVEE's own
@@ -314,7 +312,7 @@ def shell_levels(atlases: ArrayLike, layout: CubeLayout) -> ShellLevels:
     >>> lay = CubeLayout(4, 1)
     >>> a = np.ones((2, lay.height, lay.width, 3)); a[1] *= (2.0, 1.0, 0.5)
     >>> lv = shell_levels(a, lay)
-    >>> round(lv.peak, 4), np.round(lv.colour @ LUMA, 6).tolist()
+    >>> round(lv.peak, 4), np.round(lv.colour @ LUMINANCE_REC709, 6).tolist()
     (1.1765, [1.0, 1.0])
     """
     a = np.asarray(atlases, dtype=np.float64)
@@ -326,18 +324,18 @@ def shell_levels(atlases: ArrayLike, layout: CubeLayout) -> ShellLevels:
         raise ParameterError("the map holds NaN or infinite texels; re-bake it")
     if np.any(rgb < 0.0):
         raise ParameterError("the map holds negative radiance; re-bake it (a light cannot emit less than nothing)")
-    y = rgb @ LUMA
+    y = rgb @ LUMINANCE_REC709
     peak = float(y.max()) if y.size else 0.0
     w = layout.solid_angle_weights()
     mean = np.einsum("fhwc,hw->fc", rgb, w) / w.sum()
-    my = mean @ LUMA
+    my = mean @ LUMINANCE_REC709
     colour = np.where(my[:, None] > BLACK, mean / np.maximum(my, BLACK)[:, None], 1.0)
     return ShellLevels(max(peak, BLACK), colour)
 
 
 def transmission(atlas: ArrayLike, peak: float) -> NDArray[np.float64]:
     """The shell's transmission of every texel, ``Y / peak`` clipped to [0, 1] (what the material computes)."""
-    y = np.asarray(atlas, dtype=np.float64)[..., :3] @ LUMA
+    y = np.asarray(atlas, dtype=np.float64)[..., :3] @ LUMINANCE_REC709
     return np.clip(y / max(float(peak), BLACK), 0.0, 1.0)
 
 

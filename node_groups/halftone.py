@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import bpy
 
-from ..ldrm_addon.shell import LUMA
+from ..ldrm_addon.blackbody import LUMINANCE_REC709
 from .projection import ProjectionLayout
 
 GROUP = "LDRM Halftone Shell"
@@ -102,7 +102,7 @@ def configure_halftone(tree: bpy.types.NodeTree, image: bpy.types.Image, layout:
         links.new(number, tex.inputs["Frame"])
     luma = new("ShaderNodeVectorMath", operation="DOT_PRODUCT")  # Y, the engine's Rec.709 weights
     links.new(tex.outputs["Color"], luma.inputs[0])
-    luma.inputs[1].default_value = tuple(float(c) for c in LUMA)
+    luma.inputs[1].default_value = tuple(float(c) for c in LUMINANCE_REC709)
     tau = math("MULTIPLY", luma.outputs["Value"], 1.0 / peak, clamp=True)
     # the square's side (ldrm_addon.shell.dot_side): the cell open to tau ** ((1 + near) / k), opaque the rest;
     # near (ldrm_addon.shell.near_exponent, a face attribute, 0 where missing) corrects for close receivers

@@ -24,6 +24,28 @@ def active_point_light(context):
     return obj
 
 
+def light_users(light, scene=None) -> list:
+    """The objects using ``light`` (in ``scene`` if given, else in the whole file), in name order: every linked
+    duplicate of a light gets its own dancing shadows, flame fan and EEVEE helpers."""
+    objs = scene.objects if scene is not None else bpy.data.objects
+    return sorted((o for o in objs if o.data is light), key=lambda o: o.name)
+
+
+def remove_unused(blocks) -> None:
+    """Delete every data block in ``blocks`` that nothing uses any more (helpers' lights, meshes, actions,
+    materials, node groups), from the ``bpy.data`` collection it belongs to."""
+    kinds = ((bpy.types.Light, "lights"), (bpy.types.Mesh, "meshes"), (bpy.types.Action, "actions"),
+             (bpy.types.Material, "materials"), (bpy.types.NodeTree, "node_groups"),
+             (bpy.types.Collection, "collections"), (bpy.types.Image, "images"))
+    for block in list(dict.fromkeys(b for b in blocks if b is not None)):
+        if block.users:
+            continue
+        for kind, name in kinds:
+            if isinstance(block, kind):
+                getattr(bpy.data, name).remove(block)
+                break
+
+
 def ldrm_light_objects(scene, only_enabled=True) -> list:
     """Point-light objects of ``scene`` with LDRM enabled, one per light data block (in name order)."""
     seen, out = set(), []
@@ -113,6 +135,7 @@ class LdrmLightsPoll:
     @classmethod
     def poll(cls, context):
         if context.scene is None:
+            cls.poll_message_set("Needs a scene (run it from a window or with a scene in the context)")
             return False
         if not is_point_light(context.active_object) and not ldrm_light_objects(context.scene):
             cls.poll_message_set("Select a point light, or enable LDRM on one")

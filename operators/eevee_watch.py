@@ -1,17 +1,19 @@
-"""Keep every light's EEVEE helpers current without a button (the brief: state never goes stale).
+"""Keep every light's EEVEE helpers current without a button: whatever the artist changes, EEVEE shows the same
+light as Cycles on the next render.
 
 What the helpers copy from the point light goes stale when the artist changes something Blender owns, where the
 add-on has no property update to hook: the light's energy or colour, its radius or shadow settings, the EEVEE
 method or spot count, and (for the shadow shell's twin) the camera, the render resolution and range, or where
 the light stands. :func:`update_scene` finds what changed and does the least that brings EEVEE back in line:
 
-* energy, colour or strength (``eevee.is_stale``), the method or spot count, or, for the shell, a copied setting
-  (the shell's size follows the radius): a re-fit (``eevee.refresh``, what *Update EEVEE* does);
-* another copied setting (``eevee.settings_changed``): the spots and twins copy it again;
+* energy, colour or strength (``EeveeHelpers.power_changed``), the method or spot count, or, for the shell, a
+  copied setting (the shell's size follows the radius): a re-fit (``eevee.refresh``, what *Set Up EEVEE* does);
+* another copied setting (``EeveeHelpers.settings_changed``): the spots and twins copy it again;
 * the view (``eevee_shell.view_changed``): the twins get the new view's shadow detail (``refresh_view``);
-* the render engine: the helpers render only in EEVEE (:func:`show_for_engine`), so Cycles does not pay for them,
-  and in EEVEE the artist's other lights ignore the shells (``eevee_shell.relink_shadows``: a fill light or the
-  sun would cast a shell's shadow), links removed again for other engines (Cycles pays for any blocker set).
+* the render engine: the helpers render only in EEVEE (``EeveeHelpers.show_for_engine``), so Cycles does not pay
+  for them, and in EEVEE the artist's other lights ignore the shells (``eevee_links.relink_shadows``: a fill
+  light or the sun would cast a shell's shadow), links removed again for other engines (Cycles pays for any
+  blocker set).
 
 When it runs:
 
@@ -22,6 +24,10 @@ When it runs:
   ``render_pre``: there timers never run, and the render runs on the main thread, so changing data before it is
   safe. In the interface ``render_pre`` runs on the render job's thread, where changing data is not; the timer
   has done the work by then.
+
+The add-on preference *Keep EEVEE Up to Date* (on by default) switches both off; the panel then says what is
+stale and *Set Up EEVEE* brings it back. What the upkeep changed is printed on the console and, in the interface,
+is an undo step of its own ("LDRM EEVEE upkeep"). A file that is up to date is not changed by opening it.
 """
 
 from __future__ import annotations
@@ -34,67 +40,63 @@ from bpy.app.handlers import persistent
 from .. import compat
 from ..ldrm_addon.errors import LdrmError
 from . import eevee, eevee_shell
+from .common import light_users
+from .eevee_helpers import EeveeHelpers
+from .eevee_links import relink_shadows
 
 QUIET_S = 0.3  # seconds without a change before the interface refreshes (one refresh per drag, not per step)
-ENGINE_HIDDEN = "ldrm_hidden_for_engine"  # on a helper collection: hidden from renders here (engine not EEVEE)
 
 _last_change = 0.0
-
-
-def _built_method(light) -> str | None:
-    if eevee_shell.managed(light.ldrm.eevee_collection):
-        return "SHELL"
-    return "SPOTS" if eevee.cluster_spots(light) else None
 
 
 def needs_refit(light, scene=None) -> bool:
     """True when ``light``'s helpers must be rebuilt, not only re-synced: its power or method changed, the spot
     count, an object started or stopped using the light (a linked duplicate), or, for the shell, the radius or
     shadow clip start (its size follows them) or, in ``scene``, the shadow step count asks for the other kind of
-    shell or is a halftone from before the near-wall correction (``eevee_shell.kind_changed``)."""
-    s = light.ldrm
-    built = _built_method(light)
-    if eevee.is_stale(light) or built != eevee.method_of(light):
+    shell or the halftone's near-wall correction is of another version (``eevee_shell.kind_changed``)."""
+    helpers = EeveeHelpers(light)
+    built = helpers.built_method()
+    if helpers.power_changed() or built != eevee.method_of(light):
         return True
-    users = len(eevee._users(light))
+    users = len(light_users(light))
     if built == "SPOTS":
-        return len(eevee.cluster_spots(light)) != users * s.eevee_spots
-    helpers = eevee_shell.managed(s.eevee_collection)
+        return len(helpers.spots()) != users * light.ldrm.eevee_spots
+    shells = helpers.shell_objects()
     # the shell's size follows the radius and the shadow clip start (eevee_shell.half_size), which the twin copies
-    sized = {(o.data.shadow_soft_size, o.data.shadow_buffer_clip_start) for o in helpers if o.type == "LIGHT"}
-    if len(helpers) != 2 * users or sized != {(light.shadow_soft_size, light.shadow_buffer_clip_start)}:
+    sized = {(d.shadow_soft_size, d.shadow_buffer_clip_start) for d in helpers.twins()}
+    if len(shells) != 2 * users or sized != {(light.shadow_soft_size, light.shadow_buffer_clip_start)}:
         return True
     return scene is not None and eevee_shell.kind_changed(light, scene)
 
 
 def update_scene(scene) -> list[tuple[str, str]]:
     """Bring the EEVEE helpers of every enabled LDRM light in ``scene`` up to date and render them only in EEVEE;
-    returns (light name, what was done) for each thing done: "shown" / "hidden" (:func:`show_for_engine`),
-    "refit", "settings", "view", or "failed: <why>" (a light whose map cannot be read keeps its helpers; the
-    others are still updated)."""
-    done, seen = [], set()
+    returns (light name, what was done) for each thing done: "shown" / "hidden"
+    (:meth:`EeveeHelpers.show_for_engine`), "refit", "settings", "view", "shadow links", or "failed: <why>" (a
+    light whose map cannot be read keeps its helpers; the others are still updated). Writes nothing that is
+    already so, so an up-to-date file stays unmodified."""
+    done = []
     # the lights first: a re-fit replaces helper objects, so scene.objects must not be walked while it runs
     lights = [la for la in dict.fromkeys(o.data for o in scene.objects if o.type == "LIGHT" and o.data is not None)
               if la.type == "POINT"]
-    seen.update(lights)
     for light in [la for la in lights if la.ldrm.enabled and la.ldrm.eevee_active]:  # not the helpers
-        s = light.ldrm
+        helpers = EeveeHelpers(light)
         try:
             if needs_refit(light, scene):
                 if eevee.refresh(light, scene):
                     done.append((light.name, "refit"))
             else:  # both, when both changed: the next render must not wait for another pass
-                if eevee.settings_changed(light):
-                    eevee.sync_spot_settings(light)
+                if helpers.settings_changed():
+                    helpers.copy_settings()
                     done.append((light.name, "settings"))
                 if eevee_shell.refresh_view(light, scene):
                     done.append((light.name, "view"))
         except LdrmError as exc:  # e.g. a map file deleted since: the panel's Update button reports it too
             done.append((light.name, f"failed: {exc}"))
-        if show_for_engine(light, scene):  # after a re-fit, which shows the helpers (eevee.on_ldrm_toggled)
+        if helpers.show_for_engine(scene):  # after a re-fit, which shows the helpers (follow_checkbox)
             done.append((light.name, "shown" if scene.render.engine == compat.EEVEE else "hidden"))
-    if seen:
-        changed, own = eevee_shell.relink_shadows(eevee=scene.render.engine == compat.EEVEE)
+    if lights:
+        changed, own = relink_shadows(eevee=scene.render.engine == compat.EEVEE)
         if changed:
             done.append(("", "shadow links"))
         done += [(name, "failed: it has its own shadow linking (a blocker collection), so the LDRM shells shadow "
@@ -103,35 +105,30 @@ def update_scene(scene) -> list[tuple[str, str]]:
     return done
 
 
-def show_for_engine(light, scene) -> bool:
-    """Render the helpers only in EEVEE. Cycles draws nothing of them but pays for them (the twins' shadow links
-    and the shells' transparent hits: a quarter of a plain render, docs/paper_parameters.md), so for any other
-    engine the helper collection is hidden from renders, and marked, so that only a collection hidden here is
-    shown again (one the artist hid stays hidden). The viewport keeps them. True if it changed anything."""
-    coll = light.ldrm.eevee_collection
-    if coll is None:
-        return False
-    if scene.render.engine != compat.EEVEE:
-        if coll.hide_render:
-            return False
-        coll.hide_render, coll[ENGINE_HIDDEN] = True, True
-        return True
-    if not coll.get(ENGINE_HIDDEN):
-        return False
-    del coll[ENGINE_HIDDEN]
-    coll.hide_render = False
-    return True
-
-
 _reported: set[tuple[str, str]] = set()
 
 
-def _update_logged(scene) -> None:
-    """:func:`update_scene`, printing each failure once (the timer may meet the same missing map many times)."""
-    for name, what in update_scene(scene):
+def enabled() -> bool:
+    """The add-on preference *Keep EEVEE Up to Date* (on when the preferences cannot be read)."""
+    from ..preferences import get_preferences
+
+    prefs = get_preferences()
+    return prefs is None or bool(prefs.keep_eevee_current)
+
+
+def _update_logged(scene) -> bool:
+    """:func:`update_scene`, printing what it did and each failure once (the timer may meet the same missing map
+    many times); True if it changed anything."""
+    done = update_scene(scene)
+    changed = [(name, what) for name, what in done if not what.startswith("failed")]
+    if changed:
+        print("LDRM: EEVEE brought up to date: " + ", ".join(f"{name} ({what})" if name else what
+                                                             for name, what in changed))
+    for name, what in done:
         if what.startswith("failed") and (name, what) not in _reported:
             _reported.add((name, what))
             print(f"LDRM: EEVEE for {name} could not be updated ({what[8:]})")
+    return bool(changed)
 
 
 def _tick():
@@ -140,9 +137,12 @@ def _tick():
     if wait > 0.0:
         return wait
     wm = bpy.context.window_manager
+    if not enabled():
+        return None
     for win in (wm.windows if wm is not None else []):
         with bpy.context.temp_override(window=win):  # the window gives the scene and view layer
-            _update_logged(win.scene)
+            if _update_logged(win.scene) and bpy.ops.ed.undo_push.poll():
+                bpy.ops.ed.undo_push(message="LDRM EEVEE upkeep")
     return None
 
 
@@ -150,7 +150,7 @@ def note_change() -> bool:
     """Something changed in the interface: (re)start the quiet period and make sure the timer will run. Returns
     whether the timer is waiting (only while some light has EEVEE helpers)."""
     global _last_change
-    if not any(la.ldrm.eevee_active for la in bpy.data.lights):
+    if not enabled() or not any(la.ldrm.eevee_active for la in bpy.data.lights):
         return False
     _last_change = time.monotonic()
     if not bpy.app.timers.is_registered(_tick):
@@ -166,7 +166,7 @@ def _on_depsgraph_update(scene, depsgraph=None):
 
 @persistent
 def _on_render_pre(scene, depsgraph=None):
-    if bpy.app.background:
+    if bpy.app.background and enabled():
         _update_logged(scene)
 
 

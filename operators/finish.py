@@ -1,30 +1,23 @@
 """The one "LDRM map finished" path: every entry point that puts a map on a light (Bake LDRM, the batch command
 and farm jobs, Attach Cube Map, presets and Add Torch) ends here, so both engines show the same light on the
-next render without another button (issue 13).
+next render without another button.
 
 It attaches the map (node_groups/light_tree.py: Cycles), records the frame range, ticks LDRM, writes the
-dancing-shadow keys of every object using the light, and re-fits the light's EEVEE spot cluster if it has one
+dancing-shadow keys of every object using the light, and re-makes the light's EEVEE helpers if it has them
 (operators/eevee.py: EEVEE), in that order. The checkbox's own update (:func:`on_ldrm_toggled`) is the same path
 for ticking and unticking: off, the light is a plain point light in both engines (map unlinked, no jitter, EEVEE
-spots hidden and the point light's EEVEE influence back); on, all of it comes back.
+helpers hidden and the point light's EEVEE influence back); on, all of it comes back.
 """
 
 from __future__ import annotations
 
-import bpy
-
 from ..node_groups import light_tree
 from . import eevee
+from .common import light_users
 from .jitter import apply_jitter, remove_jitter
 
 # Lights whose LDRM checkbox is being set by this module: its update must not run the toggle path a second time.
 _finishing: set[str] = set()
-
-
-def users(light, scene=None) -> list:
-    """Objects using ``light`` (in ``scene`` if given), in name order."""
-    objs = scene.objects if scene is not None else bpy.data.objects
-    return sorted((o for o in objs if o.data is light), key=lambda o: o.name)
 
 
 def map_finished(light, scene, first_file: str, size: int, border: int, first: int, count: int,
@@ -37,13 +30,13 @@ def map_finished(light, scene, first_file: str, size: int, border: int, first: i
         light.ldrm.enabled = True
     finally:
         _finishing.discard(light.name)
-    for obj in users(light, scene):
+    for obj in light_users(light, scene):
         apply_jitter(obj, scene)
     eevee.refresh(light, scene)
 
 
 def on_ldrm_toggled(light, scene) -> None:
-    """The LDRM checkbox changed: make both engines agree with it (map, dancing shadows, EEVEE cluster)."""
+    """The LDRM checkbox changed: make both engines agree with it (map, dancing shadows, EEVEE helpers)."""
     if light.name in _finishing:
         return
     on = light.ldrm.enabled
@@ -52,7 +45,7 @@ def on_ldrm_toggled(light, scene) -> None:
     else:
         light_tree.detach(light)
     if scene is not None:
-        for obj in users(light, scene):
+        for obj in light_users(light, scene):
             if on and light_tree.is_attached(light):
                 apply_jitter(obj, scene)
             elif not on:

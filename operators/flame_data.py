@@ -51,7 +51,7 @@ from ..ldrm_addon.flame import PATTERN_EXR, PATTERN_PNG
 from ..node_groups import light_tree
 from .. import compat
 from ..ldrm_addon import naming
-from .common import _raw_folder, absolute_folder, link_helper_collection
+from .common import _raw_folder, absolute_folder, light_users, link_helper_collection
 
 COLLECTION = "LDRM Flames"
 PLANE_TAG = "ldrm_flame_plane"       # custom property on managed plane objects: the plane's index in its fan
@@ -124,10 +124,6 @@ def baked_manifest(light) -> dict | None:
 
 
 # ----- owned data blocks --------------------------------------------------------------------------------------
-
-def _users(light) -> list:
-    return sorted((o for o in bpy.data.objects if o.data is light), key=lambda o: o.name)
-
 
 def _owned(light, attr: str):
     """``light.ldrm_flame.<attr>`` if it belongs to ``light``, else None (node_groups/light_tree.owned)."""
@@ -570,10 +566,10 @@ def remove_coupling(light) -> bool:
 
 
 def _refresh_eevee(light, scene) -> None:
-    """The EEVEE spot cluster keys each spot from the light's (animated) power: re-fit it if there is one."""
+    """The EEVEE helpers are keyed from the light's (animated) power: re-make them if the light has them."""
     from . import eevee
 
-    users = _users(light)
+    users = light_users(light)
     if scene is not None and users and getattr(light.ldrm, "eevee_active", False):
         eevee.refresh(light, scene)
 
@@ -592,13 +588,13 @@ def sync_coupling(light, manifest: dict | None = None) -> None:
 # ----- live updates from the settings (flame_properties callbacks) ----------------------------------------------
 
 def on_enabled(light, scene) -> None:
-    for obj in _users(light):
+    for obj in light_users(light):
         for p in fan_planes(obj):
             p.hide_render = p.hide_viewport = not light.ldrm_flame.enabled
 
 
 def on_shadow(light, scene) -> None:
-    for obj in _users(light):
+    for obj in light_users(light):
         for p in fan_planes(obj):
             p.visible_shadow = light.ldrm_flame.cast_shadow
 
@@ -619,7 +615,7 @@ def on_geometry(light, scene) -> None:
 def on_planes(light, scene) -> None:
     if light.ldrm_flame.mesh is None:
         return
-    for obj in _users(light):
+    for obj in light_users(light):
         if fan_planes(obj):
             build_fan(obj, scene)
     on_look(light, scene)  # the radiance per watt divides by the plane count
@@ -657,7 +653,7 @@ def show_flame(obj, scene, folder: str, manifest: dict, file_format: str) -> dic
     s.enabled = True
     s.baked_first, s.baked_last = first, last
     planes = []
-    for user in _users(light):
+    for user in light_users(light):
         if scene is None or user.name in scene.objects or user is obj:
             planes += build_fan(user, scene)
     was_coupled = s.coupled

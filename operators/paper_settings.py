@@ -30,7 +30,7 @@ import math
 import bpy
 from bpy.props import EnumProperty
 
-from . import eevee
+from .eevee_helpers import EeveeHelpers
 from .common import ldrm_light_objects
 
 # The paper's Figure 6 shows "a basic one sample shadow and a wide penumbra, 257 sample shadow"; section 6 finds
@@ -108,7 +108,7 @@ def _set(owner, path: str, value) -> None:
 
 
 def apply(scene, level: str) -> list:
-    """Apply ``level`` to ``scene`` and its LDRM lights (and their EEVEE spots); returns the lights changed."""
+    """Apply ``level`` to ``scene`` and its LDRM lights (and their EEVEE helpers); returns the lights changed."""
     for path, v in scene_values(level).items():
         _set(scene, path, v)
     lights = []
@@ -116,7 +116,7 @@ def apply(scene, level: str) -> list:
         light = obj.data
         for path, v in light_values(level).items():
             _set(light, path, v)
-        eevee.sync_spot_settings(light)
+        EeveeHelpers(light).copy_settings()
         lights.append(light)
     return lights
 
@@ -135,6 +135,7 @@ class LDRM_OT_paper_settings(bpy.types.Operator):
     @classmethod
     def poll(cls, context):
         if context.scene is None:
+            cls.poll_message_set("Needs a scene (run it from a window or with a scene in the context)")
             return False
         return True
 

@@ -21,7 +21,7 @@ from ..ldrm_addon import presets as engine_presets
 from ..ldrm_addon.errors import LdrmError, ParameterError
 from ..ldrm_addon.presets import PRESETS, quake_style_curve
 from .. import compat
-from .common import PointLightPoll, active_point_light, is_point_light, scene_frames
+from .common import PointLightPoll, active_point_light, is_point_light, light_users, scene_frames
 from . import eevee
 from .flame import bake_flame_for
 from .jitter import apply_jitter
@@ -116,18 +116,18 @@ def apply_preset(obj, scene, key: str) -> engine_presets.Preset:
         apply_light_style(light, scene, p.light_style)
     light.ldrm_status.preset = p.key
     if p.jitter is not None:
-        for user in (o for o in scene.objects if o.data is light):
+        for user in light_users(light, scene):
             apply_jitter(user, scene)
     _refresh_eevee(obj, scene)
     return p
 
 
 def _refresh_eevee(obj, scene) -> None:
-    """An EEVEE cluster keys its spots from the light's Power and colour: re-fit it when the light has one."""
+    """The EEVEE helpers are keyed from the light's Power and colour: re-make them when the light has them."""
     try:
         eevee.refresh(obj.data, scene)
     except LdrmError:
-        pass  # the panel flags the cluster as stale; the artist re-fits after a bake
+        pass  # the panel says the helpers are stale; the next bake or render brings them back
 
 
 def _active_collection(context):
@@ -217,7 +217,10 @@ class LDRM_OT_add_torch(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if context.scene is None or (context.mode != "OBJECT"):
+        if context.scene is None:
+            cls.poll_message_set("Needs a scene (run it from a window or with a scene in the context)")
+            return False
+        if context.mode != "OBJECT":
             cls.poll_message_set("Switch to Object Mode")
             return False
         return True

@@ -358,7 +358,7 @@ def test_only_spots_with_something_to_shadow_get_a_shadow_map(ldrm, tmp_path):
     obj.data.ldrm.eevee_spots = 64
     obj.data.ldrm.eevee_method = "SPOTS"
     info = ldrm.operators.eevee.enable(obj, scene)
-    spots = ldrm.operators.eevee.cluster_spots(obj.data)
+    spots = ldrm.operators.eevee_helpers.EeveeHelpers(obj.data).spots()
     shadowed = [o for o in spots if o.data.use_shadow]
     # the pillar spans about 30 x 50 degrees seen from the light: a few spots, not all, not none
     print(f"{len(shadowed)} of {len(spots)} spots shadowed")
@@ -374,8 +374,8 @@ def test_only_spots_with_something_to_shadow_get_a_shadow_map(ldrm, tmp_path):
     eevee_settings(scene, res=(48, 48), samples=1)
     surveyed = bh.render(tmp_path / "surveyed.exr")
     for o in spots:
-        o.data[ldrm.operators.eevee.NEEDS_SHADOW] = True
-    ldrm.operators.eevee.sync_spot_settings(obj.data)
+        o.data[ldrm.operators.eevee_helpers.NEEDS_SHADOW] = True
+    ldrm.operators.eevee_helpers.EeveeHelpers(obj.data).copy_settings()
     assert all(o.data.use_shadow for o in spots)
     all_shadowed = bh.render(tmp_path / "all.exr")
     diff = float(np.abs(surveyed - all_shadowed).mean() / all_shadowed.mean())

@@ -123,7 +123,7 @@ def test_a_light_without_shadows_gets_spots(ldrm, tmp_path):
     obj.data.use_shadow = False  # nothing would print the map: the shell needs the light's shadow
     obj.data.ldrm.eevee_spots = 8
     info = ldrm.operators.eevee.enable(obj, scene)
-    assert info["method"] == "spots" and len(ldrm.operators.eevee.cluster_spots(obj.data)) == 8
+    assert info["method"] == "spots" and len(ldrm.operators.eevee_helpers.EeveeHelpers(obj.data).spots()) == 8
 
 
 # ----- renders -----------------------------------------------------------------------------------------------
@@ -303,7 +303,7 @@ def test_the_panel_names_the_method_and_shows_spots_only_for_the_cluster(ldrm, t
     from test_flame_autosize import _draw
 
     scene, obj = _baked_light(tmp_path, frames=(1, 1))
-    panel = ldrm.ui.DATA_PT_ldrm_eevee
+    panel = ldrm.ui.LDRM_PT_eevee
     props, labels = _draw(panel, obj.data, scene)
     assert "eevee_method" in props and "eevee_spots" not in props
     ldrm.operators.eevee.enable(obj, scene)
@@ -327,10 +327,10 @@ def test_twin_shadow_detail_follows_the_camera_and_resolution(ldrm, tmp_path):
     twin = _twin_data()
     first = twin.shadow_maximum_resolution
     print(f"twin limit at 480 px: {first:.5f}")
-    assert twin.use_absolute_resolution and 0.0 < first < shell.LIMIT_MAX / 2
+    assert twin.use_absolute_resolution and 0.0 < first < ldrm.operators.eevee_view.LIMIT_MAX / 2
     # an independent bound: the limit is TWIN_TEXEL_PIXELS pixels at some lit point the camera sees, so it is
     # at least the pixel's angle times (nearest camera depth / farthest light distance) in this 6 x 6 x 3 room
-    pixel, persp = shell._camera_pixel(scene)
+    pixel, persp = ldrm.operators.eevee_view.camera_pixel(scene)
     assert persp and first >= ldrm.ldrm_addon.shell.TWIN_TEXEL_PIXELS * pixel * 0.1 / 3.0 - 1e-12
     assert not shell.view_changed(obj.data, scene)
 
@@ -338,7 +338,7 @@ def test_twin_shadow_detail_follows_the_camera_and_resolution(ldrm, tmp_path):
 
     scene.render.resolution_percentage = 200
     assert shell.view_changed(obj.data, scene)
-    assert "Camera, resolution or light moved" in _draw(ldrm.ui.DATA_PT_ldrm_eevee, obj.data, scene)[1]
+    assert "Camera, resolution or light moved" in _draw(ldrm.ui.LDRM_PT_eevee, obj.data, scene)[1]
     assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
     twin = _twin_data()
     assert twin.shadow_maximum_resolution == pytest.approx(first / 2, rel=1e-6)
@@ -366,7 +366,7 @@ def test_eevee_follows_what_the_artist_changes_by_the_next_render(ldrm, tmp_path
     assert bpy.ops.ldrm.bake() == {"FINISHED"}
     assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
     first = _twin_data().shadow_maximum_resolution
-    assert 0.0 < first < shell.LIMIT_MAX / 2
+    assert 0.0 < first < ldrm.operators.eevee_view.LIMIT_MAX / 2
     coll = light.ldrm.eevee_collection
     # rendered only in EEVEE: Cycles draws nothing of the helpers but pays for them
     assert watch.update_scene(scene) == [(light.name, "hidden")] and coll.hide_render
@@ -493,7 +493,7 @@ def test_the_view_key_does_not_change_with_the_frame_but_with_the_animation(ldrm
     """A moving camera (own keys, or a keyed parent) and a keyed lens give the same view key on every frame, so
     nothing refreshes on each frame of an animation render; editing a key, or moving an unanimated channel,
     changes it."""
-    shell = ldrm.operators.eevee_shell
+    view = ldrm.operators.eevee_view
     scene, obj = _room(tmp_path)
     scene.frame_start, scene.frame_end = 1, 3
     cam = scene.camera
@@ -512,33 +512,33 @@ def test_the_view_key_does_not_change_with_the_frame_but_with_the_animation(ldrm
     keys = set()
     for f in (1, 2, 3):
         scene.frame_set(f)
-        keys.add(shell.view_key(scene, [obj]))
+        keys.add(view.view_key(scene, [obj]))
     assert len(keys) == 1
     scene.frame_set(1)
     first = keys.pop()
     cam.rotation_euler.x += 0.1  # not keyed: a real change
-    assert shell.view_key(scene, [obj]) != first
+    assert view.view_key(scene, [obj]) != first
     cam.rotation_euler.x -= 0.1
-    assert shell.view_key(scene, [obj]) == first
+    assert view.view_key(scene, [obj]) == first
     fc = ldrm.compat.find_fcurve(cam, "location", 1)
     fc.keyframe_points[-1].co.y += 0.5  # the camera's path changed
-    assert shell.view_key(scene, [obj]) != first
+    assert view.view_key(scene, [obj]) != first
 
     # A constraint target's own place counts: moving the target moves the light; a keyed target does not
     # change the key from frame to frame; two objects that target each other do not loop.
     goal = bpy.data.objects.new("Goal", None)
     scene.collection.objects.link(goal)
     obj.constraints.new("COPY_LOCATION").target = goal
-    before = shell.view_key(scene, [obj])
+    before = view.view_key(scene, [obj])
     goal.location.x += 0.5
     bpy.context.view_layer.update()  # as after the depsgraph update that wakes the watcher
-    assert shell.view_key(scene, [obj]) != before
+    assert view.view_key(scene, [obj]) != before
     goal.keyframe_insert("location", frame=1)
     goal.location.x += 0.5
     goal.keyframe_insert("location", frame=3)
-    assert len({(scene.frame_set(f), shell.view_key(scene, [obj]))[1] for f in (1, 2, 3)}) == 1
+    assert len({(scene.frame_set(f), view.view_key(scene, [obj]))[1] for f in (1, 2, 3)}) == 1
     goal.constraints.new("TRACK_TO").target = obj
-    assert shell.view_key(scene, [obj]) == shell.view_key(scene, [obj])
+    assert view.view_key(scene, [obj]) == view.view_key(scene, [obj])
 
 
 # A wall-mounted soft light: the shell is clipped to 0.9 / sqrt 3 of the distance to the wall, so the wall is 1.9

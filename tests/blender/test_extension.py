@@ -78,7 +78,7 @@ def test_light_settings_exist_with_tooltips(ldrm):
         if name not in INTERNAL:
             assert p.description.strip(), f"light.ldrm.{name} has no tooltip"
     assert "K" in props["t_min"].description and "K" in props["t_max"].description
-    for panel in ("DATA_PT_ldrm", "DATA_PT_ldrm_eevee", "DATA_PT_ldrm_flame", "DATA_PT_ldrm_flame_simulation"):
+    for panel in ("LDRM_PT_light", "LDRM_PT_eevee", "LDRM_PT_flame", "LDRM_PT_flame_simulation"):
         cls = getattr(bpy.types, panel)   # registered, in the Light tab of the Properties editor
         assert (cls.bl_space_type, cls.bl_region_type, cls.bl_context) == ("PROPERTIES", "WINDOW", "data")
 

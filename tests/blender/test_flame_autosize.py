@@ -148,10 +148,10 @@ def test_the_panels_say_what_auto_size_chose(ldrm, tmp_path):
     s = obj.data.ldrm
     s.enabled, s.directory = True, str(tmp_path / "ldrm")
     assert bpy.ops.ldrm.bake() == {"FINISHED"} and bpy.ops.ldrm.bake_flame() == {"FINISHED"}
-    props, text = _draw(ldrm.ui.DATA_PT_ldrm, obj.data, scene)
+    props, text = _draw(ldrm.ui.LDRM_PT_light, obj.data, scene)
     assert {"auto_size", "tolerance", "size"} <= set(props)
     assert "Auto Size: " in text and s.auto_size_info.split(":")[0] in text     # "<size> texels"
-    props, text = _draw(ldrm.ui.DATA_PT_ldrm_flame, obj.data, scene)
+    props, text = _draw(ldrm.ui.LDRM_PT_flame, obj.data, scene)
     assert "auto_size" in props and "Auto Size: 72 x 144 px: the flame is 142 px tall on screen" in text
 
 

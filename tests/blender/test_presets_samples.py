@@ -125,7 +125,7 @@ def test_add_torch_sets_up_eevee(ldrm, tmp_path):
     assert light.ldrm.eevee_active
     # the default EEVEE method: a twin light and its shadow shell, two objects (the spot cluster made 128)
     assert sorted(o.get("ldrm_eevee_shell") for o in obj.children if "ldrm_eevee_shell" in o) == ["shell", "twin"]
-    assert not ldrm.operators.eevee.cluster_spots(light)
+    assert not ldrm.operators.eevee_helpers.EeveeHelpers(light).spots()
 
 
 def test_status_reports_and_flags_outdated_bakes(ldrm, tmp_path):

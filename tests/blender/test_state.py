@@ -84,7 +84,7 @@ def test_untick_hides_either_methods_helpers_and_tick_shows_them(ldrm, tmp_path,
     saved = list(light.ldrm.eevee_saved_factors)
     helpers = [o for o in coll.all_objects]
     assert helpers and saved == [1.0, 1.0, 1.0, 1.0]
-    factors = lambda: [getattr(light, f) for f in ldrm.operators.eevee.FACTORS]  # noqa: E731
+    factors = lambda: [getattr(light, f) for f in ldrm.operators.eevee_helpers.FACTORS]  # noqa: E731
     assert factors() == [0.0] * 4 and not coll.hide_render
     light.ldrm.enabled = False
     assert coll.hide_render and factors() == saved

@@ -6,7 +6,8 @@ import pytest
 
 from ldrm_addon.cubemap import FACE_NAMES, CubeLayout
 from ldrm_addon.errors import ParameterError
-from ldrm_addon.shell import (BLACK, HALFTONE_EXPONENT, HALFTONE_MIN_BLUR, HALFTONE_RADII, LUMA,
+from ldrm_addon.blackbody import LUMINANCE_REC709
+from ldrm_addon.shell import (BLACK, HALFTONE_EXPONENT, HALFTONE_MIN_BLUR, HALFTONE_RADII,
                               REACH_FLOOR, reference_reach, TWIN_TEXEL_PIXELS, cell_reach, dot_side, film_pixel_radius,
                               halftone_cell_count, halftone_cells, halftone_exponent, near_exponent, reach_blocks,
                               reach_gain, shell_levels, shell_mesh, transmission, twin_resolution_limit,
@@ -55,8 +56,8 @@ def test_levels_peak_and_colour():
     a[1, 3, 4] = (4.0, 4.0, 4.0)   # one hot texel sets the peak
     lv = shell_levels(a, lay)
     assert lv.peak == pytest.approx(4.0)
-    assert lv.colour[0] @ LUMA == pytest.approx(1.0)
-    assert lv.colour[0] == pytest.approx(np.array([1.0, 0.5, 0.25]) / (np.array([1.0, 0.5, 0.25]) @ LUMA))
+    assert lv.colour[0] @ LUMINANCE_REC709 == pytest.approx(1.0)
+    assert lv.colour[0] == pytest.approx(np.array([1.0, 0.5, 0.25]) / (np.array([1.0, 0.5, 0.25]) @ LUMINANCE_REC709))
     assert np.all(lv.colour[2] == 1.0)  # a black frame keeps a neutral colour, not 0 / 0
     t = transmission(a, lv.peak)
     assert t.min() >= 0.0 and t.max() == pytest.approx(1.0)
