@@ -21,20 +21,44 @@
 //   ldrm-finish     after everything else: `--save`. Commits what is left (with `lights` empty: every light's
 //                   bake, unlisted frames and all flames, one light after the other), attaches the bakes, writes
 //                   the dancing-shadow keys and saves the file the Worker opened.
-// Progress: every command carries a step count (author.Command's third argument), and --farm-progress makes ldrm
-// print one "Time: MM:SS.ss (...)" line per frame of one light computed, which the Worker counts as one step (it
-// matches ^Time: ([0-9:.]+), Blender's per-frame line; Flamenco internal/worker/command_blender.go).
 // The bake always covers FIRST..LAST, the first and last listed frame: an ldrm light needs a map at every frame
 // it is rendered at, so it is one contiguous image sequence.
 //
-// Only what a submission contains reaches compileJob: the Manager fills in no defaults (a plain API submission
-// has no hidden or default settings), so every optional setting falls back to its JOB_TYPE default here, and
-// `exe` is "{blender}" like Flamenco's own simple_blender_render.js.
+// Dependencies: Flamenco's task.addDependency appends whatever it is given. A pair added twice makes the
+// Manager's database refuse the job (task_dependencies primary key, HTTP 500 on submission) and a cycle
+// compiles into a job that never finishes, so every dependency here goes through dependOn(), which adds a pair
+// once and only on a task created earlier: the tasks in creation order are a topological order, so no cycle.
+//
+// Progress: a command's step count (author.Command's third argument) is the number of step lines it prints.
+// With --farm-progress the batch command prints one "Time: MM:SS.ss (LABEL: n/total)" line per frame of one
+// light computed, LDRM or flame; the Worker counts each line matching (?:^|(?:render\s+\|\s+))Time: ([0-9:.]+)
+// as one step (Flamenco internal/worker/command_blender.go) and the Manager caps a task's progress at its step
+// total. Frames found already baked print nothing, so a count may run ahead of the lines, never behind them:
+//   chunk run C-D   (D - C + 1) x lights: the named lights, or with `lights` empty `light_count` (filled in by
+//                   the add-on). With `lights` empty and no `light_count` the number of lights is unknown here:
+//                   those commands run without --farm-progress and count 0 steps ("does not support steps"),
+//                   so their tasks show no progress until they complete, and never 100% early.
+//   ldrm-light-NAME the unlisted frames, plus a flame over FIRST..LAST unless `flame_count` says no light has a
+//                   flame (a light without one ends before its bar is full).
+//   ldrm-finish     after light tasks: 0 (all is baked). With `lights` empty: lights x unlisted frames, plus a
+//                   flame over FIRST..LAST for each of min(flame_count, lights) lights (every light when
+//                   `flame_count` is not given).
+//
+// Only what a submission contains reaches compileJob: the Manager fills in no defaults and evaluates no `eval`
+// (only Blender's Flamenco add-on does, when it submits), so every optional setting falls back to its JOB_TYPE
+// default here, and `exe` is "{blender}" like Flamenco's own simple_blender_render.js.
 
+// The eval expressions name `C` only in the outermost iterable of a comprehension: Python 3.11 (Blender 4.5)
+// evaluates the rest of a comprehension in its own scope, where the add-on's eval locals are not visible.
+const LDRM_LIGHT =
+    "o.type == 'LIGHT' and o.data.type == 'POINT' and getattr(getattr(o.data, 'ldrm', None), 'enabled', False)";
 const LIGHTS_EVAL =
     "', '.join(sorted({o.data.as_pointer(): o.name for o in sorted(C.scene.objects, key=lambda o: o.name, " +
-    "reverse=True) if o.type == 'LIGHT' and o.data.type == 'POINT' and " +
-    "getattr(getattr(o.data, 'ldrm', None), 'enabled', False)}.values()))";
+    `reverse=True) if ${LDRM_LIGHT}}.values()))`;
+const LIGHT_COUNT_EVAL = `len({o.data.as_pointer() for o in C.scene.objects if ${LDRM_LIGHT}})`;
+const FLAME_COUNT_EVAL =
+    "len({o.data.as_pointer() for o in C.scene.objects if o.type == 'LIGHT' and o.data.type == 'POINT' and " +
+    "getattr(getattr(o.data, 'ldrm_flame', None), 'enabled', False)})";
 
 const JOB_TYPE = {
     label: "LDRM Bake",
@@ -55,9 +79,21 @@ const JOB_TYPE = {
           description: "Worker processes per task for independent frames" },
         { key: "scene", type: "string", default: "", eval: "C.scene.name", visible: "web",
           description: "Scene to bake (empty: the file's active scene)" },
+        { key: "light_count", type: "int32", default: -1, eval: LIGHT_COUNT_EVAL, visible: "hidden",
+          description: "Number of point lights with LDRM enabled (one per light data) in the scene, for the " +
+                       "progress bar when `lights` is empty (-1: not known)" },
+        { key: "flame_count", type: "int32", default: -1, eval: FLAME_COUNT_EVAL, visible: "hidden",
+          description: "Number of point lights with a flame enabled in the scene, for the progress bar " +
+                       "(-1: not known)" },
         { key: "blendfile", type: "string", required: true, visible: "web",
           description: "Path of the .blend file to bake" },
     ],
+};
+
+// What to set a required setting to, for the message when a submission leaves it out.
+const REQUIRED_HOW = {
+    frames: 'a range like "1-250" (also "1..250", "1-10,20-30" or "47")',
+    blendfile: "the path of the .blend file to bake, as the Workers see it",
 };
 
 // A setting as submitted, or its JOB_TYPE default when the submission left it out (or sent null).
@@ -74,12 +110,35 @@ function setting(settings, key) {
     return undefined;
 }
 
+// Every required setting that is missing or empty, in one line.
+function checkRequired(settings) {
+    const missing = [];
+    for (const s of JOB_TYPE.settings) {
+        const value = settings[s.key];
+        if (s.required && (value === undefined || value === null || String(value).trim() === "")) {
+            missing.push(`${s.key} is missing: set it to ${REQUIRED_HOW[s.key]}`);
+        }
+    }
+    if (missing.length > 0) {
+        throw missing.join("; ");
+    }
+}
+
 function wholeNumber(key, value, min) {
     const n = Number(value);
     if (!Number.isInteger(n) || n < min) {
         throw `${key} must be a whole number >= ${min}, got "${value}"`;
     }
     return n;
+}
+
+// A count the add-on fills in (light_count, flame_count): null when left out or -1 (not known).
+function knownCount(settings, key, min) {
+    const value = settings[key];
+    if (value === undefined || value === null || Number(value) === -1) {
+        return null;
+    }
+    return wholeNumber(key, value, min);
 }
 
 // Contiguous runs [a, b] of a sorted list of frames.
@@ -150,61 +209,96 @@ function bakeArgs(settings, first, last, lights) {
     return args;
 }
 
-// One `blender-render` command. `steps` is the number of "Time:" lines it prints (one per frame of one light
-// computed, with --farm-progress); the Worker counts each as a task step.
+// One `blender-render` command printing `steps` step lines, or with `steps` null (not known) none: no
+// --farm-progress, and a count of 0, Flamenco's "does not support steps".
 function bakeCommand(settings, args, steps) {
     return author.Command("blender-render", {
         exe: "{blender}",
         exeArgs: "{blenderArgs}",
         argsBefore: ["-c", "ldrm", "bake"],
         blendfile: settings.blendfile,
-        args: args.concat(["--farm-progress"]),
-    }, steps);
+        args: steps === null ? args : args.concat(["--farm-progress"]),
+    }, steps === null ? 0 : steps);
+}
+
+// The job's tasks in creation order. dependOn() adds a dependency once, and only on a task created before:
+// neither a duplicate pair nor a cycle can reach the job.
+function newTask(plan, name) {
+    const entry = { task: author.Task(name, "blender"), name, index: plan.length, deps: [] };
+    plan.push(entry);
+    return entry;
+}
+
+function dependOn(entry, dep) {
+    if (dep.index >= entry.index) {
+        throw `ldrm-bake: task "${entry.name}" cannot depend on "${dep.name}", which is not created before it`;
+    }
+    if (entry.deps.indexOf(dep) < 0) {
+        entry.deps.push(dep);
+        entry.task.addDependency(dep.task);
+    }
 }
 
 function compileJob(job) {
     const settings = job.settings;
-    if (!settings.blendfile) {
-        throw "blendfile is missing: give the path of the .blend file to bake, as the Workers see it";
-    }
+    checkRequired(settings);
     const chunkSize = wholeNumber("chunk_size", setting(settings, "chunk_size"), 1);
     const { chunks, listed } = chunkedFrames(setting(settings, "frames"), chunkSize);
     const first = listed[0];
     const last = listed[listed.length - 1];
-    const unlisted = last - first + 1 - listed.length;
+    const span = last - first + 1;
+    const unlisted = span - listed.length;
     const lights = lightNames(settings);
-    const perFrame = Math.max(1, lights.length);  // with `lights` empty the count is unknown here: 1
+    // Lights a command bakes, for its step count: the named ones, or every LDRM light (light_count, if given).
+    const lightCount = lights.length > 0 ? lights.length : knownCount(settings, "light_count", 0);
+    if (lightCount === 0) {
+        throw "light_count is 0: the scene has no point light with LDRM enabled; enable LDRM on a point light " +
+              "(Light Properties > LDRM Fire Light) or name the lights to bake in `lights`";
+    }
+    const flameCount = knownCount(settings, "flame_count", 0);
+    const times = (n) => (lightCount === null ? null : n * lightCount);
 
+    const plan = [];
     const chunkTasks = [];
     for (const runs of chunks) {
-        const task = author.Task(`ldrm-chunk-${runs.map(runText).join(",")}`, "blender");
+        const entry = newTask(plan, `ldrm-chunk-${runs.map(runText).join(",")}`);
         for (const run of runs) {
             const args = bakeArgs(settings, first, last, lights).concat(["--chunk", `${run[0]}-${run[1]}`]);
-            task.addCommand(bakeCommand(settings, args, (run[1] - run[0] + 1) * perFrame));
+            entry.task.addCommand(bakeCommand(settings, args, times(run[1] - run[0] + 1)));
         }
-        job.addTask(task);
-        chunkTasks.push(task);
+        chunkTasks.push(entry);
     }
 
-    // A light's own task: its unlisted frames, then its flame (if it has one: counted as last - first + 1).
+    // A light's own task: its unlisted frames, then its flame (if it may have one: counted over FIRST..LAST).
     const lightTasks = [];
     for (const name of lights) {
-        const task = author.Task(`ldrm-light-${name}`, "blender");
-        task.addCommand(bakeCommand(settings, bakeArgs(settings, first, last, [name]), unlisted + last - first + 1));
-        for (const t of chunkTasks) {
-            task.addDependency(t);
+        const entry = newTask(plan, `ldrm-light-${name}`);
+        const steps = unlisted + (flameCount === 0 ? 0 : span);
+        entry.task.addCommand(bakeCommand(settings, bakeArgs(settings, first, last, [name]), steps));
+        for (const c of chunkTasks) {
+            dependOn(entry, c);
         }
-        job.addTask(task);
-        lightTasks.push(task);
+        lightTasks.push(entry);
     }
 
-    const finish = author.Task("ldrm-finish", "blender");
-    const finishSteps = lights.length > 0 ? 0 : unlisted + last - first + 1;
-    finish.addCommand(bakeCommand(settings, bakeArgs(settings, first, last, lights).concat(["--save"]), finishSteps));
-    for (const t of lightTasks.length > 0 ? lightTasks : chunkTasks) {
-        finish.addDependency(t);
+    const finish = newTask(plan, "ldrm-finish");
+    let finishSteps = 0;
+    if (lights.length === 0) {
+        const flames = lightCount === null ? null : Math.min(flameCount === null ? lightCount : flameCount,
+                                                             lightCount);
+        finishSteps = lightCount === null ? null : lightCount * unlisted + flames * span;
     }
-    job.addTask(finish);
+    finish.task.addCommand(bakeCommand(settings, bakeArgs(settings, first, last, lights).concat(["--save"]),
+                                       finishSteps));
+    for (const t of lightTasks.length > 0 ? lightTasks : chunkTasks) {
+        dependOn(finish, t);
+    }
+
+    // job.addTask stores a copy of the task as it is now: every command and dependency is in place by here.
+    for (const entry of plan) {
+        job.addTask(entry.task);
+    }
     print(`ldrm-bake: frames ${first}-${last} (${listed.length} listed), ${chunkTasks.length} chunk task(s), ` +
-          `${lightTasks.length} light task(s), 1 finishing task`);
+          `${lightTasks.length} light task(s), 1 finishing task` +
+          (lightCount === null ? "; lights not counted (no light_count): their tasks report no steps" : ""));
 }

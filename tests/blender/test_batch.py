@@ -128,13 +128,15 @@ def test_file_opened_with_auto_run_off_bakes(ldrm, tmp_path, capsys):
 # ----- Flamenco ---------------------------------------------------------------------------------------------
 # flamenco/run_compiler.js compiles a job the way Flamenco Manager's job compiler does (strict mode, no setting
 # defaults, author.Command's step count, job.addTask copying the task; see the file's header for the Flamenco
-# sources it follows). Each task's command is then run here the way the Worker runs a `blender-render` command
-# (exe, exeArgs, argsBefore, blendfile, args), with the bpy module in place of a Blender binary:
+# sources it follows; tests/engine/test_flamenco.py tests the compiled jobs without bpy). Each task's command is
+# then run here the way the Worker runs a `blender-render` command (exe, exeArgs, argsBefore, blendfile, args),
+# with the bpy module in place of a Blender binary:
 # 'blender -b -y -c ldrm bake FILE ARGS' -> 'python operators/standalone.py bake FILE ARGS'.
 COMPILER = os.path.join(ROOT, "flamenco", "run_compiler.js")
 needs_node = pytest.mark.skipif(shutil.which("node") is None, reason="the Flamenco job compiler tests need node")
-# The Worker counts one task step per output line matching this (Flamenco internal/worker/command_blender.go).
-FLAMENCO_FRAME_RENDERED = re.compile(r"^Time: ([0-9:.]+)")
+# The Worker counts one task step per output line this matches (regexpFrameRendered, searched in each line, in
+# Flamenco's internal/worker/command_blender.go).
+FLAMENCO_FRAME_RENDERED = re.compile(r"(?:^|(?:render\s+\|\s+))Time: ([0-9:.]+)")
 
 
 def _compile(settings, *flags, script=None):
@@ -157,7 +159,7 @@ def _run_command(cmd, cwd=ROOT):
     res = subprocess.run([sys.executable, STANDALONE, "bake", p["blendfile"], *p["args"]], cwd=cwd,
                          capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
-    steps = [line for line in res.stdout.splitlines() if FLAMENCO_FRAME_RENDERED.match(line)]
+    steps = [line for line in res.stdout.splitlines() if FLAMENCO_FRAME_RENDERED.search(line)]
     return res.stdout, steps
 
 
@@ -173,9 +175,10 @@ def _run_task(task):
 @needs_node
 def test_flamenco_plain_api_submission_runs_locally_and_equals_a_full_bake(ldrm, tmp_path):
     """The settings example of docs/batch.md as a plain API submission (no hidden settings, no defaults filled
-    in): exe is "{blender}"; chunks run in reverse order, then the finishing task; every chunk prints one step
-    line per frame, as many as its command's step count; the result equals one full bake, and copying the farm's
-    bake folder beside the artist's own file lets a bake there reuse every frame."""
+    in): exe is "{blender}"; chunks run in reverse order, then the finishing task. With `lights` empty and no
+    light_count the number of lights is unknown, so the commands print no step lines and count none; the result
+    equals one full bake, and copying the farm's bake folder beside the artist's own file lets a bake there reuse
+    every frame."""
     farm, single, artist = tmp_path / "farm", tmp_path / "single", tmp_path / "artist"
     blend = _scene_file(farm / "shot.blend", frames=(1, 11))
     for d in (single, artist):
@@ -186,14 +189,13 @@ def test_flamenco_plain_api_submission_runs_locally_and_equals_a_full_bake(ldrm,
     names = [t["name"] for t in tasks]
     assert names == ["ldrm-chunk-1-4", "ldrm-chunk-5-8", "ldrm-chunk-9-11", "ldrm-finish"]
     assert tasks[-1]["dependencies"] == names[:-1]
-    assert [c["parameters"]["args"] for c in tasks[0]["commands"]] == [
-        ["--frames", "1-11", "--chunk", "1-4", "--farm-progress"]]
-    assert tasks[-1]["commands"][0]["parameters"]["args"] == ["--frames", "1-11", "--save", "--farm-progress"]
-    assert [t["steps_total"] for t in tasks[:-1]] == [4, 4, 3]
+    assert [c["parameters"]["args"] for c in tasks[0]["commands"]] == [["--frames", "1-11", "--chunk", "1-4"]]
+    assert tasks[-1]["commands"][0]["parameters"]["args"] == ["--frames", "1-11", "--save"]
+    assert [c["total_step_count"] for t in tasks for c in t["commands"]] == [0, 0, 0, 0]
 
     for task in reversed(tasks[:-1]):
         out, steps = _run_task(task)
-        assert len(steps) == task["commands"][0]["total_step_count"], out
+        assert steps == [], out
         assert "Torch LDRM: " in out and "frames/s" in out, "the lines for humans stay"
     assert not (farm / "ldrm" / "Torch").exists(), "chunks alone must not commit the bake"
     out, steps = _run_task(tasks[-1])
@@ -269,122 +271,73 @@ def test_flamenco_frame_lists_named_lights_and_scene(ldrm, tmp_path):
     assert bpy.data.scenes["Shot"].objects["Torch"].data.ldrm.baked_last == 7
 
 
-@needs_node
-def test_flamenco_compiler_frame_syntax_and_bad_input():
-    """Flamenco's frame syntax (its frameChunker: 'A-B', 'A..B', 'A', comma lists; duplicates merged) is
-    accepted; what Flamenco rejects (reversed, empty, negative, '1 10', '1-3-5') and bad settings get one line."""
-    cases = {
-        "1..250": ("1-250", ["1-100", "101-200", "201-250"]),
-        "1-10,20-30": ("1-30", ["1-10,20-30"]),
-        "47": ("47-47", ["47"]),
-        " 3, 5-10 ": ("3-10", ["3,5-10"]),
-        "1-4,3-6": ("1-6", ["1-6"]),
-    }
-    for frames, (span, chunks) in cases.items():
-        job = _compiled({"frames": frames, "chunk_size": 100, "blendfile": "/farm/x.blend"})
-        names = [t["name"] for t in job["tasks"]]
-        assert names == [f"ldrm-chunk-{c}" for c in chunks] + ["ldrm-finish"], (frames, names)
-        for t in job["tasks"]:
-            for c in t["commands"]:
-                assert c["parameters"]["args"][:2] == ["--frames", span], (frames, c)
-    job = _compiled({"frames": "1-10,20-30", "chunk_size": 4, "blendfile": "/farm/x.blend"})
-    runs = [[c["parameters"]["args"][3] for c in t["commands"]] for t in job["tasks"][:-1]]
-    assert runs == [["1-4"], ["5-8"], ["9-10", "20-21"], ["22-25"], ["26-29"], ["30-30"]]
-    # the finishing task bakes the 9 frames of the gap (and would bake a flame over 1-30) itself
-    assert job["tasks"][-1]["commands"][0]["total_step_count"] == 9 + 30
-
-    job = _compiled({"frames": "1-3", "lights": "Torch, Brazier,Torch", "blendfile": "/farm/x.blend"})
-    assert [t["name"] for t in job["tasks"]] == ["ldrm-chunk-1-3", "ldrm-light-Torch", "ldrm-light-Brazier",
-                                                 "ldrm-finish"], "a light named twice gets one task"
-
-    bad = {"9-3": "empty range", "": "empty range", "abc": "invalid syntax", "1 10": "invalid syntax",
-           "-5": "invalid syntax", "1-3-5": "invalid range"}
-    for frames, expect in bad.items():
-        r = _compile({"frames": frames, "blendfile": "x.blend"})
-        err = r.stderr.strip()
-        assert r.returncode == 2 and len(err.splitlines()) == 1 and err.startswith("error: frames: "), (frames, err)
-        assert expect in err, (frames, err)
-    for settings, expect in [({"frames": "1-10"}, "blendfile is missing"),
-                             ({"frames": "1-10", "blendfile": "x", "chunk_size": 0}, "chunk_size must be"),
-                             ({"frames": "1-10", "blendfile": "x", "jobs": 1.5}, "jobs must be")]:
-        r = _compile(settings)
-        assert r.returncode == 2 and expect in r.stderr, (settings, r.stderr)
-
-
-@needs_node
-def test_flamenco_addon_and_api_submissions_agree():
-    """What Blender's add-on submits (every setting, unset ones at their default) and a plain API submission of
-    the same frames compile to the same commands, and a whole submitted job ({name, type, settings}) works."""
-    settings = {"frames": "1-250", "chunk_size": 50, "blendfile": "/farm/shot.blend"}
-    plain = _compiled(settings)
-    addon = _compiled(settings, "--addon")
-    assert addon["settings"]["lights"] == "" and addon["settings"]["jobs"] == 1 and addon["settings"]["scene"] == ""
-    strip = [[(t["name"], c["parameters"], c["total_step_count"]) for c in t["commands"]] for t in plain["tasks"]]
-    assert strip == [[(t["name"], c["parameters"], c["total_step_count"]) for c in t["commands"]]
-                     for t in addon["tasks"]]
-    assert len(plain["tasks"]) == 6 and all(t["steps_total"] == 50 for t in plain["tasks"][:5])
-    submitted = _compiled({"name": "shot", "type": "ldrm-bake", "priority": 50, "settings": settings})
-    assert submitted["name"] == "shot" and [t["name"] for t in submitted["tasks"]] == [t["name"] for t in
-                                                                                       plain["tasks"]]
-    r = _compile({"name": "shot", "type": "simple-blender-render", "settings": settings})
-    assert r.returncode == 2 and "job type unknown" in r.stderr
-
-
-@needs_node
-def test_flamenco_stand_in_compiler_is_as_strict_as_flamenco(tmp_path):
-    """The stand-in behaves like Flamenco's goja compiler where it matters to a job type: strict mode, no
-    setting defaults (the hidden-setting `exe` of the first ldrm-bake.js compiled to null), author.Command's step
-    count, job.addTask copying the task as it is then, and duplicate or circular dependencies."""
-    script = tmp_path / "probe.js"
-    script.write_text("""
-const JOB_TYPE = { label: "Probe", settings: [
-    { key: "blender_cmd", type: "string", default: "{blender}", visible: "hidden" }] };
-function compileJob(job) {
-    const mode = job.settings.mode;
-    if (mode === "sloppy") { undeclared = 1; }
-    const a = author.Task(" a ", "misc");
-    a.addCommand(author.Command("echo", { exe: job.settings.blender_cmd, n: undefined }, 7));
-    const b = author.Task("b", "misc");
-    b.addDependency(a); b.addDependency(a);
-    if (mode === "cycle") { a.addDependency(b); }
-    job.addTask(a);
-    a.addCommand(author.Command("late", {}));
-    job.addTask(b);
-    b.addDependency(author.Task("c", "misc"));  // too late: the job has its copy of b, without c
-}
-""")
-    plain = _compiled({}, script=script)
-    a, b = plain["tasks"]
-    assert a["name"] == "a" and [c["name"] for c in a["commands"]] == ["echo"], "addTask copies the task"
-    assert a["commands"][0]["parameters"] == {"exe": None, "n": None} and a["commands"][0]["total_step_count"] == 7
-    assert a["steps_total"] == 7 and b["dependencies"] == ["a"] and b["steps_total"] == 0
-    assert _compiled({}, "--addon", script=script)["tasks"][0]["commands"][0]["parameters"]["exe"] == "{blender}"
-    r = _compile({"mode": "sloppy"}, script=script)
-    assert r.returncode == 2 and "undeclared is not defined" in r.stderr, r.stderr
-    r = _compile({"mode": "cycle"}, script=script)
-    assert r.returncode == 2 and "circular dependency" in r.stderr, r.stderr
-
-
-def test_flamenco_submission_evals_give_the_batch_command_what_it_bakes(ldrm, tmp_path):
-    """The job type's `eval` expressions, evaluated as the Flamenco add-on does (eval(expr, {}, locals) with
-    bpy and C): lights lists the LDRM point lights the batch command would bake, one object per light data."""
-    if shutil.which("node") is None:
-        pytest.skip("needs node")
+def _job_type_evals():
     job_type = json.loads(subprocess.run(["node", COMPILER, "--job-type"], capture_output=True, text=True,
                                          check=True).stdout)
-    evals = {s["key"]: s["eval"] for s in job_type["settings"] if "eval" in s}
+    return {s["key"]: s["eval"] for s in job_type["settings"] if "eval" in s}
+
+
+def _evaluated(evals):
+    """The `eval` expressions evaluated as the Flamenco add-on does: eval(expr, {}, locals), bpy and C."""
+    env = {"bpy": bpy, "C": bpy.context, "jobname": "shot", "settings": None}
+    return {k: eval(e, {}, dict(env)) for k, e in evals.items()}
+
+
+@needs_node
+def test_flamenco_submission_evals_give_the_batch_command_what_it_bakes(ldrm, tmp_path):
+    """The job type's `eval` expressions, evaluated as the Flamenco add-on does: lights lists the LDRM point
+    lights the batch command would bake, one object per light data; light_count counts them and flame_count the
+    point lights with a flame."""
+    evals = _job_type_evals()
     _scene_file(tmp_path / "a.blend", lights=("Torch", "Brazier"), frames=(3, 40))
     spot = bh.add_point_light("Spot")
     spot.data.type = "SPOT"
+    spot.data.ldrm_flame.enabled = True  # not a point light: neither baked nor counted
+    bpy.data.objects["Brazier"].data.ldrm_flame.enabled = True
     twin = bpy.data.objects.new("Torch.twin", bpy.data.objects["Torch"].data)
     bpy.context.scene.collection.objects.link(twin)
     plain = bh.add_point_light("Plain")
     assert not plain.data.ldrm.enabled
-    env = {"bpy": bpy, "C": bpy.context, "jobname": "shot", "settings": None}
-    values = {k: eval(e, {}, dict(env)) for k, e in evals.items()}
-    assert values == {"frames": "3-40", "lights": "Brazier, Torch", "scene": "Scene"}
+    values = _evaluated(evals)
+    assert values == {"frames": "3-40", "lights": "Brazier, Torch", "scene": "Scene", "light_count": 2,
+                      "flame_count": 1}
     batch = _batch(ldrm)
-    assert [o.name for o in batch.ldrm_light_objects(bpy.context.scene)] == ["Brazier", "Torch"]
+    objs = batch.ldrm_light_objects(bpy.context.scene)
+    assert [o.name for o in objs] == ["Brazier", "Torch"] and len(objs) == values["light_count"]
+    assert [o.name for o in objs if o.data.ldrm_flame.enabled] == ["Brazier"]
+
+
+@needs_node
+def test_flamenco_lights_empty_counts_the_lines_every_light_prints(ldrm, tmp_path):
+    """With `lights` empty every command bakes every LDRM light: with the add-on's light_count and flame_count
+    (the job type's evals on this file) each command's step count equals the step lines it prints, for two
+    lights, one with a flame: a chunk prints its frames times two, not its frames (which would show 100 % at
+    half the work), and the finishing task the gap's frames times two plus one flame over the whole range."""
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 1, 6
+    for name in ("Torch", "Brazier"):
+        obj = bh.add_point_light(name)
+        obj.data.ldrm.enabled, obj.data.ldrm.size = True, 8
+    f = bpy.data.objects["Torch"].data.ldrm_flame
+    f.enabled, f.width, f.height = True, 16, 32
+    blend = str(tmp_path / "shot.blend")
+    bh.save_blend(blend)
+    values = _evaluated(_job_type_evals())
+    assert (values["light_count"], values["flame_count"]) == (2, 1)
+
+    job = _compiled({"frames": "1-2,5-6", "chunk_size": 2, "blendfile": blend, "light_count": values["light_count"],
+                     "flame_count": values["flame_count"]})
+    tasks = {t["name"]: t for t in job["tasks"]}
+    assert list(tasks) == ["ldrm-chunk-1-2", "ldrm-chunk-5-6", "ldrm-finish"] and job["findings"] == []
+    assert [tasks[n]["steps_total"] for n in tasks] == [2 * 2, 2 * 2, 2 * 2 + 6]
+    for name, task in tasks.items():
+        for cmd in task["commands"]:
+            assert "--farm-progress" in cmd["parameters"]["args"] and "--lights" not in cmd["parameters"]["args"]
+            out, steps = _run_command(cmd)
+            assert len(steps) == cmd["total_step_count"], (name, out)
+    assert "saved" in out, out
+    bpy.ops.wm.open_mainfile(filepath=blend)
+    assert [bpy.data.objects[n].data.ldrm.baked_last for n in ("Torch", "Brazier")] == [6, 6]
 
 
 def test_cli_command_is_registered(ldrm, capsys):
