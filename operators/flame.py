@@ -2,7 +2,8 @@
 
 The engine (:func:`ldrm_addon.flame.flame_frame_bake`) writes the sequence; from the UI the bake runs modally with
 a progress bar and Esc cancels it, keeping the previous bake (the engine's staging-folder swap). What the bake
-is shown with (the material, the fan, the coupling keys) is Blender data, in ``operators/flame_data.py``.
+is shown with (the material, the fan, the coupling keys) is Blender data, in ``operators/flame_data.py`` and
+the modules it names.
 """
 
 from __future__ import annotations
@@ -14,7 +15,9 @@ import bpy
 from ..ldrm_addon.errors import ParameterError
 from ..ldrm_addon.flame import PATTERN_EXR, PATTERN_PNG, flame_frame_bake
 from .common import ModalBake, PointLightPoll, active_point_light, is_point_light, scene_frames
-from .flame_data import fan_planes, flame_folder, show_flame  # noqa: F401  (fan_planes, flame_folder: re-exported)
+from .flame_data import show_flame
+from .flame_fan import fan_planes  # noqa: F401  (re-exported: the batch command and the tests count planes)
+from .flame_files import flame_folder
 from .scene_needs import resolve_flame_params
 
 # ----- baking ---------------------------------------------------------------------------------------------------

@@ -15,7 +15,7 @@ import numpy as np
 from ..ldrm_addon.errors import LdrmError
 from ..ldrm_addon.jitter import shadow_offsets
 from .. import compat
-from . import flame_data
+from . import flame_fan
 from .common import PointLightPoll, active_point_light, scene_frames
 
 DATA_PATH = "delta_location"
@@ -25,7 +25,7 @@ GROUP = "LDRM Dancing Shadows"
 def remove_jitter(obj) -> None:
     compat.remove_keys(obj, DATA_PATH)
     obj.delta_location = (0.0, 0.0, 0.0)
-    flame_data.hold_at_rest(obj, flame_data.fan_planes(obj))  # the flame follows: it stays on its fuel
+    flame_fan.hold_at_rest(obj, flame_fan.fan_planes(obj))  # the flame follows: it stays on its fuel
 
 
 def object_seed(obj) -> int:
@@ -45,9 +45,9 @@ def apply_jitter(obj, scene) -> int:
     offsets = shadow_offsets(frames, fps, s.jitter_amplitude, s.jitter_speed, object_seed(obj))
     for axis in range(3):
         compat.write_keys(obj, DATA_PATH, axis, frames, offsets[:, axis], "LINEAR", group=GROUP)
-    # The flame fan cancels the wander (flame_data.hold_at_rest): whoever changes the dancing shadows keeps the
+    # The flame fan cancels the wander (flame_fan.hold_at_rest): whoever changes the dancing shadows keeps the
     # flame on its torch, without a flame re-bake.
-    flame_data.hold_at_rest(obj, flame_data.fan_planes(obj))
+    flame_fan.hold_at_rest(obj, flame_fan.fan_planes(obj))
     return 3 * len(frames)
 
 

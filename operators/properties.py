@@ -32,7 +32,7 @@ def _engine_properties() -> dict:
 
 
 def _enabled_update(self, context):
-    # Ticked or unticked, both engines follow at once (map, dancing shadows, EEVEE cluster): operators/finish.py.
+    # Ticked or unticked, both engines follow at once (map, dancing shadows, EEVEE helpers): operators/finish.py.
     finish.on_ldrm_toggled(self.id_data, getattr(context, "scene", None))
 
 
@@ -80,7 +80,8 @@ class LdrmLightSettings(bpy.types.PropertyGroup):
         "baked_last": IntProperty(name="Last Baked Frame", default=-1, options={"HIDDEN"},
                                   description="Last frame of the last successful bake; below the first when "
                                               "nothing is baked (set by LDRM)"),
-        # EEVEE path (operators/eevee.py): a shadow shell (operators/eevee_shell.py) or a spot cluster.
+        # EEVEE path (operators/eevee.py): a shadow shell (operators/eevee_shell.py) or a spot cluster
+        # (operators/eevee_spots.py); the helpers' own state is operators/eevee_helpers.py's.
         "eevee_method": EnumProperty(
             name="EEVEE Method", default="SHELL",
             items=(("SHELL", "Shadow Shell",
@@ -103,18 +104,20 @@ class LdrmLightSettings(bpy.types.PropertyGroup):
             name="EEVEE Spots", default=DEFAULT_COUNT, min=8, max=MAX_COUNT, soft_min=32, soft_max=256,
             description="Spot lights that show this light's map in EEVEE (Spot Cluster method). More spots keep "
                         "finer flicker detail and cost more EEVEE render time"),
-        "eevee_active": BoolProperty(name="EEVEE Cluster", default=False, options={"HIDDEN"},
-                                     description="This light has an EEVEE spot cluster (set by LDRM)"),
+        "eevee_active": BoolProperty(name="EEVEE Set Up", default=False, options={"HIDDEN"},
+                                     description="This light has EEVEE helpers, a shadow shell or a spot cluster "
+                                                 "(set by LDRM)"),
         "eevee_saved_factors": FloatVectorProperty(
             name="Saved Influence", size=4, default=(1.0, 1.0, 1.0, 1.0), options={"HIDDEN"},
             description="The point light's EEVEE diffuse, specular, transmission and volume factors from before "
-                        "its cluster (set by LDRM; restored when the cluster is removed)"),
-        "eevee_collection": PointerProperty(type=bpy.types.Collection, name="EEVEE Cluster Collection",
+                        "its EEVEE helpers (set by LDRM; restored when the helpers are removed)"),
+        "eevee_collection": PointerProperty(type=bpy.types.Collection, name="EEVEE Helpers Collection",
                                             options={"HIDDEN"},
-                                            description="The collection of the spots (managed by LDRM)"),
+                                            description="The collection of this light's EEVEE helpers: twin and "
+                                                        "shell, or spots (managed by LDRM)"),
         "eevee_solved": FloatVectorProperty(
-            name="Fitted For", size=5, default=(0.0, 0.0, 0.0, 0.0, 0.0), options={"HIDDEN"},
-            description="Energy, colour and strength the cluster was fitted for (set by LDRM)"),
+            name="Made For", size=5, default=(0.0, 0.0, 0.0, 0.0, 0.0), options={"HIDDEN"},
+            description="Energy, colour and strength the EEVEE helpers were made for (set by LDRM)"),
     }
 
 

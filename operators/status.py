@@ -20,7 +20,7 @@ from bpy.props import FloatProperty, IntProperty, StringProperty
 from ..ldrm_addon.bake import MANIFEST, load_manifest
 from ..ldrm_addon.errors import LdrmError
 from .common import bake_folder
-from .flame_data import flame_folder
+from .flame_files import flame_folder
 from .flame_properties import flame_params
 from .properties import ldrm_params
 

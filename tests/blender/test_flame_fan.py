@@ -410,7 +410,7 @@ def test_an_old_material_with_tint_drivers_is_upgraded_in_place(ldrm, tmp_path):
     block, its drivers gone (the current material reads the light's colour from an attribute)."""
     scene, obj = _scene(tmp_path, planes=2)
     assert bpy.ops.ldrm.bake_flame() == {"FINISHED"}
-    fd = ldrm.operators.flame_data
+    fd = ldrm.operators.flame_material
     mat = obj.data.ldrm_flame.material
     tree = mat.node_tree
     old = tree.nodes.new("ShaderNodeVectorMath")

@@ -1,7 +1,7 @@
 """Where the flame sits: on what it burns from, still while its light dances.
 
 * The dancing shadows move the light (keys on its delta location); the flame stays at the light's rest
-  position, on its fuel (``operators/flame_data.hold_at_rest``).
+  position, on its fuel (``operators/flame_fan.hold_at_rest``).
 * In the sample scenes the flame's base (its heat source: the light plus the fan's Base Offset) is on the torch
   handle's top, on the candle's wick and on the logs, within BASE_TOL.
 """
