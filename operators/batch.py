@@ -1,9 +1,12 @@
-"""Batch baking without the UI: ``blender -c ldrm bake FILE.blend ...`` and ``python -m ldrm_addon bake-scene``.
+"""Batch baking without the UI: ``blender -c ldrm bake FILE.blend ...``, or the same with the bpy module,
+``python operators/standalone.py bake FILE.blend ...``.
 
     blender -c ldrm bake FILE.blend [--frames A-B] [--lights NAME ...] [--jobs N] [--save] [--chunk C-D]
+                                    [--scene NAME] [--quiet] [--farm-progress]
 
 Bakes the LDRM maps of the file's LDRM point lights (all enabled ones, or those named) over the scene's frame
-range (or ``--frames``), attaches them, writes the dancing-shadow keys, and saves the file with ``--save``.
+range (or ``--frames``) and the flames of those that have one, attaches them, writes the dancing-shadow keys,
+and saves the file with ``--save``.
 Exit status 0 on success; otherwise a one-line ``error: ...`` saying what to change (2 for bad input).
 
 Render-farm chunks: ``--chunk C-D`` bakes only frames C..D of the bake and stops (nothing is attached or
@@ -59,12 +62,13 @@ def build_parser(prog: str = "blender -c ldrm") -> argparse.ArgumentParser:
 
 
 class TextProgress:
-    """Frames done and total, rate and ETA, one line per update, at most every ``interval`` seconds.
+    r"""Frames done and total, rate and ETA, one line per update, at most every ``interval`` seconds.
 
     With ``steps`` (``--farm-progress``) also one ``Time: MM:SS.ss (...)`` line per frame computed, whatever the
     interval: the form of the line Blender prints per rendered frame, which the Flamenco Worker counts as one task
-    step (``regexpFrameRendered = ^Time: ([0-9:.]+)`` in Flamenco's internal/worker/command_blender.go). The time
-    is that frame's share of the time since the previous step line."""
+    step (each line matching ``(?:^|(?:render\s+\|\s+))Time: ([0-9:.]+)``, in Flamenco's
+    internal/worker/command_blender.go). The time is that frame's share of the time since the previous step
+    line."""
 
     def __init__(self, label: str, stream=None, interval: float = 0.5, steps: bool = False):
         self.label, self.stream, self.interval, self.steps = label, stream, interval, steps
