@@ -22,6 +22,18 @@ class _LightPanel:
     bl_region_type = "WINDOW"
     bl_context = "data"
 
+    def _split(self):
+        """The panel's layout with property split on (labels left, values right, as Blender's own panels)."""
+        layout = self._split()
+        return layout
+
+
+class _SubPanel(_LightPanel):
+    """A sub-panel of LDRM Fire Light, closed until the artist opens it."""
+
+    bl_parent_id = "LDRM_PT_light"
+    bl_options = {"DEFAULT_CLOSED"}
+
 
 class LDRM_PT_light(_LightPanel, bpy.types.Panel):
     bl_label = "LDRM Fire Light"
@@ -35,8 +47,7 @@ class LDRM_PT_light(_LightPanel, bpy.types.Panel):
         self.layout.prop(context.light.ldrm, "enabled", text="")
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
+        layout = self._split()
         s = context.light.ldrm
         layout.active = s.enabled
         preset = PRESETS.get(context.light.ldrm_status.preset)
@@ -69,20 +80,17 @@ class LDRM_PT_light(_LightPanel, bpy.types.Panel):
         draw_status(layout, context.light, context.scene)  # frames, size, time; flags an outdated bake
 
 
-class LDRM_PT_eevee(_LightPanel, bpy.types.Panel):
+class LDRM_PT_eevee(_SubPanel, bpy.types.Panel):
     """EEVEE shows the LDRM through a shadow shell or a spot cluster (operators/eevee.py); paper quality levels."""
 
     bl_label = "EEVEE and Paper Settings"
-    bl_parent_id = "LDRM_PT_light"
-    bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
         from .operators.eevee_helpers import EeveeHelpers
         from .operators.eevee_shell import view_changed
         from .operators.eevee_watch import enabled as upkeep_on
 
-        layout = self.layout
-        layout.use_property_split = True
+        layout = self._split()
         light = context.light
         s = light.ldrm
         layout.active = s.enabled
@@ -112,19 +120,16 @@ class LDRM_PT_eevee(_LightPanel, bpy.types.Panel):
         layout.operator_menu_enum("ldrm.paper_settings", "quality", icon="PRESET")
 
 
-class LDRM_PT_flame(_LightPanel, bpy.types.Panel):
+class LDRM_PT_flame(_SubPanel, bpy.types.Panel):
     """Flame sprites on a fan of planes at the light (operators/flame.py), and the light's coupling to them."""
 
     bl_label = "LDRM Flame"
-    bl_parent_id = "LDRM_PT_light"
-    bl_options = {"DEFAULT_CLOSED"}
 
     def draw_header(self, context):
         self.layout.prop(context.light.ldrm_flame, "enabled", text="")
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
+        layout = self._split()
         s = context.light.ldrm_flame
         col = layout.column()
         for name in ("model", "width", "height", "seed"):
@@ -151,18 +156,16 @@ class LDRM_PT_flame(_LightPanel, bpy.types.Panel):
             layout.label(text=f"Baked flame frames {s.baked_first}-{s.baked_last}")
 
 
-class LDRM_PT_flame_simulation(_LightPanel, bpy.types.Panel):
+class LDRM_PT_flame_simulation(_SubPanel, bpy.types.Panel):
     """Every other flame parameter the chosen model reads (generated from the engine's FlameParams)."""
 
     bl_label = "Simulation"
     bl_parent_id = "LDRM_PT_flame"
-    bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
         from .operators.flame_properties import model_fields
 
-        layout = self.layout
-        layout.use_property_split = True
+        layout = self._split()
         s = context.light.ldrm_flame
         col = layout.column()
         for name in model_fields(s.model):

@@ -7,7 +7,7 @@
 // newer load job types on demand; older Managers need a restart). In Blender's Flamenco add-on choose "LDRM
 // Bake", set the frames and chunk size, and submit. Workers need Blender with this version of the ldrm extension
 // (for --farm-progress) installed and enabled. How it works, where the results land and how to use them:
-// docs/batch.md, section "Flamenco".
+// docs/pipeline.md, section "Flamenco".
 //
 // Tasks (written with Flamenco's own frame syntax, "1-250", "1..250", "1-10,20-30" or "47"):
 //   ldrm-chunk-...  one per chunk of `chunk_size` listed frames (Flamenco's frameChunker), each running

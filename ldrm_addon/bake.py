@@ -19,7 +19,7 @@ from typing import Callable, Iterator
 
 import numpy as np
 
-from . import __version__, naming, validate
+from . import BAKE_FORMAT, naming, validate
 from .errors import BakeIOError, CancelledError, ParameterError
 from .imageio import atomic_target, read_json, sha256_file, write_image, write_json
 from .ldrm import LdrmGenerator
@@ -51,7 +51,7 @@ def job_key(manifest: dict, pattern: str, bits: str) -> str:
     """What decides a bake's frame files: everything in its manifest except the frame list. Two bakes with the
     same key produce the same bytes for the same frame, so frames can be reused between them."""
     core = {k: v for k, v in manifest.items() if k not in ("files", "frames", "job_key", "auto_size")}
-    core.update({"file_pattern": pattern, "bits": bits, "engine_version": __version__})
+    core.update({"file_pattern": pattern, "bits": bits, "bake_format": BAKE_FORMAT})
     return hashlib.sha256(json.dumps(core, sort_keys=True, allow_nan=False).encode()).hexdigest()
 
 
@@ -298,7 +298,7 @@ class FrameBake:
             if sha256_file(self.staging / entry["file"]) != entry["sha256"]:
                 raise BakeIOError(f"{entry['file']} changed on disk after it was baked; bake again")
         manifest = dict(self.manifest)
-        manifest.update({"engine_version": __version__, "file_pattern": self.pattern, "job_key": self.key,
+        manifest.update({"bake_format": BAKE_FORMAT, "file_pattern": self.pattern, "job_key": self.key,
                          "frames": {"first": self.first, "last": self.last, "count": self.last - self.first + 1},
                          "files": self.files})
         for p in list(self.staging.glob("journal-*.jsonl")) + [self.staging / "job.json"]:

@@ -19,7 +19,7 @@ import argparse
 import sys
 import time
 
-from . import __version__, validate
+from . import BAKE_FORMAT, validate
 from .errors import LdrmError, ParameterError
 from .flame import FILE_FORMATS, MODELS, FlameParams
 from .autosize import DEFAULT_TOLERANCE
@@ -135,7 +135,7 @@ def build_parser() -> argparse.ArgumentParser:
                      description="ldrm: Local Dynamic Radiance Maps for fire light (bakes without Blender).",
                      epilog="Baking the LDRM lights of a .blend needs Blender: 'blender -c ldrm bake FILE.blend "
                             "...', or with the bpy module 'python operators/standalone.py bake FILE.blend ...'.")
-    parser.add_argument("--version", action="version", version=f"ldrm {__version__}")
+    parser.add_argument("--version", action="version", version=f"ldrm engine, bake format {BAKE_FORMAT}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     p = sub.add_parser("bake-ldrm", help="bake an animated radiance cube map (EXR atlas per frame + manifest)",
                        description="Bake an animated LDRM radiance cube map: one half-float EXR cube atlas per "

@@ -139,15 +139,8 @@ needs_node = pytest.mark.skipif(shutil.which("node") is None, reason="the Flamen
 FLAMENCO_FRAME_RENDERED = re.compile(r"(?:^|(?:render\s+\|\s+))Time: ([0-9:.]+)")
 
 
-def _compile(settings, *flags, script=None):
-    pre = ["--script", str(script)] if script else []
-    return subprocess.run(["node", COMPILER, *pre, *flags, json.dumps(settings)], capture_output=True, text=True)
-
-
-def _compiled(settings, *flags, script=None):
-    r = _compile(settings, *flags, script=script)
-    assert r.returncode == 0, r.stderr
-    return json.loads(r.stdout)
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "engine"))
+from test_flamenco import _compiled  # noqa: E402  (one runner of the job compiler for both tiers)
 
 
 def _run_command(cmd, cwd=ROOT):
@@ -174,7 +167,7 @@ def _run_task(task):
 
 @needs_node
 def test_flamenco_plain_api_submission_runs_locally_and_equals_a_full_bake(ldrm, tmp_path):
-    """The settings example of docs/batch.md as a plain API submission (no hidden settings, no defaults filled
+    """The settings example of docs/pipeline.md as a plain API submission (no hidden settings, no defaults filled
     in): exe is "{blender}"; chunks run in reverse order, then the finishing task. With `lights` empty and no
     light_count the number of lights is unknown, so the commands print no step lines and count none; the result
     equals one full bake, and copying the farm's bake folder beside the artist's own file lets a bake there reuse
@@ -208,7 +201,7 @@ def test_flamenco_plain_api_submission_runs_locally_and_equals_a_full_bake(ldrm,
     assert res.returncode == 0, res.stderr
     assert _hashes(farm / "ldrm" / "Torch") == _hashes(single / "ldrm" / "Torch")
 
-    # docs/batch.md, "Where the results land": copy the farm's ldrm/ folder beside your file and bake there.
+    # docs/pipeline.md, "Where the results land": copy the farm's ldrm/ folder beside your file and bake there.
     shutil.copytree(farm / "ldrm", artist / "ldrm")
     res = subprocess.run([sys.executable, STANDALONE, "bake", str(artist / "shot.blend"), "--save"], cwd=ROOT,
                          capture_output=True, text=True)

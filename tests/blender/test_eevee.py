@@ -84,6 +84,21 @@ def _baked_light(tmp_path, frames=(1, 3), size=16, location=(0.0, 0.0, 1.5), nam
     return scene, obj
 
 
+def tinted_light(tmp_path):
+    """A light baked over 4 frames with a colour and a strength of its own: its helpers must key both."""
+    scene, obj = _baked_light(tmp_path, frames=(1, 4), speed=6.0)
+    obj.data.color = (1.0, 0.8, 0.6)
+    obj.data.ldrm.strength = 2.0
+    return scene, obj, obj.data
+
+
+def scene_state(obj, other, scene) -> dict:
+    """What set-up and removal of EEVEE helpers must give back exactly: the light's and its object's RNA, the
+    other light's, the data-block counts and the scene's collections."""
+    return {"light": rna_state(obj.data), "object": rna_state(obj), "other": rna_state(other.data),
+            "counts": _counts() | {"meshes": len(bpy.data.meshes)}, "children": len(scene.collection.children)}
+
+
 def _counts():
     return {k: len(getattr(bpy.data, k)) for k in ("objects", "lights", "actions", "collections", "node_groups",
                                                     "materials", "images")}
@@ -97,8 +112,7 @@ def test_cluster_is_made_and_removed_exactly(ldrm, tmp_path):
     obj.data.diffuse_factor = 0.7  # a user's own EEVEE influence must come back, and carry over to the spots
     obj.data.ldrm.eevee_spots = 24
     obj.data.ldrm.eevee_method = "SPOTS"
-    before = {"light": rna_state(obj.data), "object": rna_state(obj), "other": rna_state(other.data),
-              "counts": _counts(), "children": len(scene.collection.children)}
+    before = scene_state(obj, other, scene)
     bh.select_only(obj)
     assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
 
@@ -118,10 +132,7 @@ def test_cluster_is_made_and_removed_exactly(ldrm, tmp_path):
     assert rna_state(other.data) == before["other"]  # other lights are untouched
 
     assert bpy.ops.ldrm.eevee_disable() == {"FINISHED"}
-    assert rna_state(obj.data) == before["light"]
-    assert rna_state(obj) == before["object"]
-    assert _counts() == before["counts"]
-    assert len(scene.collection.children) == before["children"]
+    assert scene_state(obj, other, scene) == before
 
 
 def test_spot_keys_follow_the_baked_frames_and_the_lamp(ldrm, tmp_path):
@@ -129,10 +140,7 @@ def test_spot_keys_follow_the_baked_frames_and_the_lamp(ldrm, tmp_path):
     from ldrm_addon.cubemap import CubeLayout
     from ldrm_addon.imageio import read_image
 
-    scene, obj = _baked_light(tmp_path, frames=(1, 4), speed=6.0)
-    light = obj.data
-    light.color = (1.0, 0.8, 0.6)
-    light.ldrm.strength = 2.0
+    scene, obj, light = tinted_light(tmp_path)
     light.ldrm.eevee_spots = 16
     light.ldrm.eevee_method = "SPOTS"
     ldrm.operators.eevee.enable(obj, scene)

@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 import blender_helpers as bh
-from test_eevee import FACTORS, _baked_light, _counts, _room, eevee_settings, rna_state, wall_pattern
+from test_eevee import (FACTORS, _baked_light, _counts, _room, eevee_settings, rna_state, scene_state,
+                        tinted_light, wall_pattern)
 
 # Keyframes are float32: relative rounding 6e-8 of energies of order 1-100.
 KEY_TOL = 1e-5
@@ -45,8 +46,7 @@ def test_shell_is_the_default_and_is_made_and_removed_exactly(ldrm, tmp_path):
     scene, obj = _baked_light(tmp_path, frames=(1, 3))
     other = bh.add_point_light(name="White", energy=50.0, location=(1.0, 0.0, 1.0))
     obj.data.diffuse_factor = 0.7
-    before = {"light": rna_state(obj.data), "object": rna_state(obj), "other": rna_state(other.data),
-              "counts": _counts() | {"meshes": len(bpy.data.meshes)}, "children": len(scene.collection.children)}
+    before = scene_state(obj, other, scene)
     bh.select_only(obj)
     assert obj.data.ldrm.eevee_method == "SHELL"
     assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
@@ -74,10 +74,7 @@ def test_shell_is_the_default_and_is_made_and_removed_exactly(ldrm, tmp_path):
     assert _counts() | {"meshes": len(bpy.data.meshes)} == once and len(obj.children) == 2
 
     assert bpy.ops.ldrm.eevee_disable() == {"FINISHED"}
-    assert rna_state(obj.data) == before["light"]
-    assert rna_state(obj) == before["object"]
-    assert _counts() | {"meshes": len(bpy.data.meshes)} == before["counts"]
-    assert len(scene.collection.children) == before["children"]
+    assert scene_state(obj, other, scene) == before
 
 
 def test_twin_keys_follow_the_baked_frames(ldrm, tmp_path):
@@ -85,10 +82,7 @@ def test_twin_keys_follow_the_baked_frames(ldrm, tmp_path):
     from ldrm_addon.imageio import read_image
     from ldrm_addon.shell import shell_levels
 
-    scene, obj = _baked_light(tmp_path, frames=(1, 4), speed=6.0)
-    light = obj.data
-    light.color = (1.0, 0.8, 0.6)
-    light.ldrm.strength = 2.0
+    scene, obj, light = tinted_light(tmp_path)
     ldrm.operators.eevee.enable(obj, scene)
     twin = _managed(obj)["twin"]
     maps = np.stack([read_image(tmp_path / "bake_Torch" / f"ldrm_{f:04d}.exr")[..., :3] for f in range(1, 5)])

@@ -10,7 +10,7 @@ import pytest
 import blender_helpers as bh
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-DOC = os.path.join(ROOT, "docs", "paper_parameters.md")
+DOC = os.path.join(ROOT, "docs", "design.md")
 # The goal: the 10-90 % penumbra width is within 20 % of the geometric prediction. Measured here: Cycles 0.998-1.01
 # x, EEVEE (4 rays, 16 steps) 1.02-1.03 x.
 PENUMBRA_TOL = 0.20
@@ -76,7 +76,7 @@ def test_the_documented_table_is_what_the_operator_applies(ldrm):
         m = re.match(r"^\|\s*\*\*(LOW|MEDIUM|HIGH)\*\*\s*\|(.*)\|\s*$", line)
         if m:
             rows[m.group(1)] = [c.strip() for c in m.group(2).split("|")]
-    assert set(rows) == set(ps.LEVELS), "docs/paper_parameters.md must list every quality level"
+    assert set(rows) == set(ps.LEVELS), "docs/design.md must list every quality level"
     for level, cells in rows.items():
         p = ps.LEVELS[level]
         taa, rays, steps = ps.eevee_shadow_sampling(p["shadow_samples"])

@@ -101,7 +101,7 @@ def test_manifest_has_the_specified_keys(baked):
     assert set(m["parameters"]) == {f.name for f in dataclasses.fields(LdrmParams)}
     assert LdrmParams.from_dict(m["parameters"]) == expected
     assert m["seed"] == expected.seed
-    assert m["engine_version"] == ldrm_addon.__version__
+    assert m["bake_format"] == ldrm_addon.BAKE_FORMAT
     assert [e["frame"] for e in m["files"]] == [1, 2, 3]
     assert [e["file"] for e in m["files"]] == FRAMES_1_3
 
