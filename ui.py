@@ -4,6 +4,7 @@ import bpy
 
 from .ldrm_addon.params import LdrmParams, field_info
 from .ldrm_addon.presets import PRESETS
+from .node_groups.light_tree import map_owner
 
 
 def _wrapped(layout, text: str, width: int = 60) -> None:
@@ -15,6 +16,12 @@ def _wrapped(layout, text: str, width: int = 60) -> None:
         col.label(text=line, icon="INFO" if k == 0 else "BLANK1")
 
 
+def _split(layout):
+    """``layout`` with property split on (labels left, values right, as Blender's own panels)."""
+    layout.use_property_split = True
+    return layout
+
+
 class _LightPanel:
     """Where every LDRM panel lives: Properties editor, Light (data) tab."""
 
@@ -24,7 +31,7 @@ class _LightPanel:
 
     def _split(self):
         """The panel's layout with property split on (labels left, values right, as Blender's own panels)."""
-        layout = self._split()
+        layout = _split(self.layout)
         return layout
 
 
@@ -47,7 +54,7 @@ class LDRM_PT_light(_LightPanel, bpy.types.Panel):
         self.layout.prop(context.light.ldrm, "enabled", text="")
 
     def draw(self, context):
-        layout = self._split()
+        layout = _split(self.layout)
         s = context.light.ldrm
         layout.active = s.enabled
         preset = PRESETS.get(context.light.ldrm_status.preset)
@@ -72,6 +79,9 @@ class LDRM_PT_light(_LightPanel, bpy.types.Panel):
         col.separator()
         col.prop(s, "jitter_amplitude")
         col.prop(s, "jitter_speed")
+        owner = map_owner(context.light)
+        if owner is not None:
+            _wrapped(layout, f"Plays the map of '{owner}' (a copy): Bake LDRM gives it its own flicker and folder")
         row = layout.row(align=True)
         row.operator("ldrm.bake", icon="RENDER_ANIMATION")
         row.operator("ldrm.attach", icon="IMAGE_DATA")
@@ -90,7 +100,7 @@ class LDRM_PT_eevee(_SubPanel, bpy.types.Panel):
         from .operators.eevee_shell import view_changed
         from .operators.eevee_watch import enabled as upkeep_on
 
-        layout = self._split()
+        layout = _split(self.layout)
         light = context.light
         s = light.ldrm
         layout.active = s.enabled
@@ -129,7 +139,7 @@ class LDRM_PT_flame(_SubPanel, bpy.types.Panel):
         self.layout.prop(context.light.ldrm_flame, "enabled", text="")
 
     def draw(self, context):
-        layout = self._split()
+        layout = _split(self.layout)
         s = context.light.ldrm_flame
         col = layout.column()
         for name in ("model", "width", "height", "seed"):
@@ -165,7 +175,7 @@ class LDRM_PT_flame_simulation(_SubPanel, bpy.types.Panel):
     def draw(self, context):
         from .operators.flame_properties import model_fields
 
-        layout = self._split()
+        layout = _split(self.layout)
         s = context.light.ldrm_flame
         col = layout.column()
         for name in model_fields(s.model):

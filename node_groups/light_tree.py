@@ -39,6 +39,15 @@ def node(tree, name, idname, location, label: bool = False):
 OWNER_KEY = "ldrm_light"
 
 
+def map_owner(light: bpy.types.Light) -> str | None:
+    """The name of the light whose baked map ``light`` plays when that map is not its own (a Shift+D copy
+    before its first bake), else None."""
+    group = light.ldrm.projection
+    if group is None or owned(light, "projection") is not None:
+        return None
+    return str(group.get(OWNER_KEY) or "another light")
+
+
 def owned(light: bpy.types.Light, attr: str, settings: str = "ldrm", owner_key: str = OWNER_KEY):
     """``light.<settings>.<attr>`` if it belongs to ``light``, else None (a new one is then made).
 

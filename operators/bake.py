@@ -15,7 +15,8 @@ from bpy.props import BoolProperty
 from ..ldrm_addon.bake import LDRM_PATTERN, ldrm_frame_bake
 from ..ldrm_addon.errors import LdrmError
 from ..node_groups import light_tree
-from .common import LdrmLightsPoll, ModalBake, active_point_light, bake_folder, ldrm_light_objects, scene_frames
+from .common import (LdrmLightsPoll, ModalBake, active_point_light, bake_folder, claim_own_bake, ldrm_light_objects,
+                     scene_frames)
 from .finish import map_finished
 from .scene_needs import resolve_params
 
@@ -26,6 +27,7 @@ class _Job:
     def __init__(self, obj, scene):
         self.obj = obj
         self.light = obj.data
+        self.claimed = claim_own_bake(self.light)
         self.params, reasons = resolve_params(obj, scene)
         self.first, self.last = scene_frames(scene)
         self.folder = bake_folder(self.light)
@@ -62,6 +64,7 @@ class LDRM_OT_bake(LdrmLightsPoll, ModalBake, bpy.types.Operator):
         self._lights = self._objects(context)
         self._pending = list(self._lights)
         self._job = None
+        self._claimed = []
         self._frames_total = len(self._lights) * (context.scene.frame_end - context.scene.frame_start + 1)
         self._frames_done = 0
 
@@ -73,6 +76,8 @@ class LDRM_OT_bake(LdrmLightsPoll, ModalBake, bpy.types.Operator):
                 if not self._pending:
                     return False
                 self._job = _Job(self._pending.pop(0), self._scene)
+                if self._job.claimed:
+                    self._claimed.append((self._job.light.name, self._job.claimed))
             more = self._job.bake.step()
             self._frames_done += 1
             if not more:
@@ -88,7 +93,8 @@ class LDRM_OT_bake(LdrmLightsPoll, ModalBake, bpy.types.Operator):
 
     def _summary(self) -> str:
         names = ", ".join(o.name for o in self._lights)
-        return f"baked LDRM of {names} ({self._frames_done} frames)"
+        own = "".join(f"; {name} (a copy) now has its own {', '.join(what)}" for name, what in self._claimed)
+        return f"baked LDRM of {names} ({self._frames_done} frames){own}"
 
     def _total(self) -> int:
         return self._frames_total

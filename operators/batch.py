@@ -28,7 +28,7 @@ from ..ldrm_addon import validate
 from ..ldrm_addon.bake import LDRM_PATTERN, ldrm_frame_bake
 from ..ldrm_addon.errors import LdrmError, ParameterError
 from ..node_groups import light_tree
-from .common import bake_folder, is_point_light, ldrm_light_objects
+from .common import bake_folder, claim_own_bake, is_point_light, ldrm_light_objects
 from .flame import bake_flame_for
 from .finish import map_finished
 from .scene_needs import resolve_params
@@ -155,6 +155,9 @@ def bake_file(args) -> int:
 def _bake_lights(args, scene, objs, first, last, chunk, jobs, finished) -> None:
     for obj in objs:
         light = obj.data
+        claimed = claim_own_bake(light)
+        if claimed and not args.quiet:
+            print(f"{obj.name} LDRM: a copy of another light's, now with its own " + ", ".join(claimed), flush=True)
         params, reasons = resolve_params(obj, scene)
         folder = bake_folder(light)
         if reasons is not None and not args.quiet:

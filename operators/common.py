@@ -68,6 +68,30 @@ def absolute_folder(raw: str, what: str, setting: str) -> str:
     return os.path.normpath(bpy.path.abspath(raw))
 
 
+def claim_own_bake(light) -> list[str]:
+    """Before a light's bake: a light that still plays another light's map (a Shift+D copy) gets a flicker and
+    a folder of its own, so it never looks like or writes into the original: a seed no other LDRM light uses,
+    and its default Bake Folder (//ldrm/<its name>/) if its folder is another light's. Returns what changed,
+    for the report."""
+    from ..node_groups.light_tree import map_owner
+
+    if map_owner(light) is None:
+        return []
+    others = [la for la in bpy.data.lights if la != light and getattr(la, "ldrm", None) is not None
+              and la.type == "POINT" and (la.ldrm.enabled or la.ldrm.projection is not None)]
+    done = []
+    used = {la.ldrm.seed for la in others}
+    if light.ldrm.seed in used:
+        light.ldrm.seed = next(k for k in range(len(used) + 1) if k not in used)
+        done.append(f"seed {light.ldrm.seed}")
+    mine = os.path.normcase(os.path.normpath(bpy.path.abspath(_raw_folder(light))))
+    if light.ldrm.directory and any(os.path.normcase(os.path.normpath(bpy.path.abspath(_raw_folder(la)))) == mine
+                                    for la in others):
+        light.ldrm.directory = ""
+        done.append(f"bake folder {naming.default_light_folder(light.name)}")
+    return done
+
+
 def bake_folder(light) -> str:
     """Absolute bake folder of ``light``: its Bake Folder, or //ldrm/<light name>/."""
     raw = _raw_folder(light)

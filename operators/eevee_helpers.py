@@ -114,10 +114,15 @@ class EeveeHelpers:
     def users(self) -> list:
         return light_users(self.light)
 
+    def _mine(self, o) -> bool:
+        """``o`` is a helper of this light: parented to an object using it (a Shift+D copy of the light shares
+        the original's collection pointer until its own helpers are made; the original's stay the original's)."""
+        return o.parent is not None and o.parent.data is self.light
+
     def shell_objects(self) -> list:
         """The twin and shell objects."""
         coll = self.collection
-        return [o for o in coll.objects if SHELL_TAG in o] if coll is not None else []
+        return [o for o in coll.objects if SHELL_TAG in o and self._mine(o)] if coll is not None else []
 
     def twins(self) -> list:
         """The twins' light data (one data block shared by every user's twin)."""
@@ -131,12 +136,24 @@ class EeveeHelpers:
         coll = self.collection
         if coll is None:
             return []
-        return sorted((o for o in coll.objects if SPOT_TAG in o),
-                      key=lambda o: (o.parent.name if o.parent else "", int(o[SPOT_TAG])))
+        return sorted((o for o in coll.objects if SPOT_TAG in o and self._mine(o)),
+                      key=lambda o: (o.parent.name, int(o[SPOT_TAG])))
 
     def light_datas(self) -> list:
         """The light data of the spots and twins: what copies the point light's settings."""
         return list(dict.fromkeys([o.data for o in self.spots()] + self.twins()))
+
+    def shares_collection(self) -> bool:
+        """Another light points at this light's helper collection (it, or this light, is a Shift+D copy)."""
+        coll = self.collection
+        return coll is not None and any(la is not self.light and getattr(la, "ldrm", None) is not None and
+                                        la.ldrm.eevee_collection == coll for la in bpy.data.lights)
+
+    def in_scene(self, scene) -> bool:
+        """The helper collection is part of ``scene`` (a pasted or appended light brings its collection along,
+        linked nowhere)."""
+        coll = self.collection
+        return coll is not None and any(c == coll for c in scene.collection.children_recursive)
 
     def built_method(self) -> str | None:
         """"SHELL", "SPOTS", or None when nothing is built."""
@@ -195,7 +212,7 @@ class EeveeHelpers:
             s.eevee_active = True
         self.remove_objects()
         coll = s.eevee_collection
-        if coll is None:
+        if coll is None or self.shares_collection():
             coll = bpy.data.collections.new(f"LDRM EEVEE {light.name}")
             s.eevee_collection = coll
         link_helper_collection(scene, coll)
@@ -246,7 +263,9 @@ class EeveeHelpers:
             return False
         had_shell = bool(self.shell_objects())
         datas, actions, mats, groups, links = [], [], [], [], []
-        for o in [o for o in coll.objects if SHELL_TAG in o or SPOT_TAG in o]:
+        # this light's helpers, and helpers whose parent is gone
+        for o in [o for o in coll.objects if (SHELL_TAG in o or SPOT_TAG in o) and (o.parent is None or
+                                                                                   self._mine(o))]:
             datas.append(o.data)
             groups += [m.node_group for m in o.modifiers if m.type == "NODES" and m.node_group is not None
                        and m.node_group.get(halftone.OWNER_KEY)]
@@ -271,7 +290,8 @@ class EeveeHelpers:
             return False
         self.remove_objects()
         coll = s.eevee_collection
-        if coll is not None and not any(True for _ in coll.all_objects) and not coll.children:
+        if coll is not None and not any(True for _ in coll.all_objects) and not coll.children and \
+                not self.shares_collection():
             bpy.data.collections.remove(coll)
             drop_empty_helpers_collection()
         if s.eevee_active:

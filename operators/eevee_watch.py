@@ -25,8 +25,9 @@ When it runs:
   safe. In the interface ``render_pre`` runs on the render job's thread, where changing data is not; the timer
   has done the work by then.
 
-The add-on preference *Keep EEVEE Up to Date* (on by default) switches both off; the panel then says what is
-stale and *Set Up EEVEE* brings it back. What the upkeep changed is printed on the console and, in the interface,
+The add-on preference *Keep EEVEE Up to Date* (on by default) switches the re-making off; the panel then says
+what is stale and *Set Up EEVEE* brings it back. The helpers' visibility per engine and their light linking
+still follow, as a Cycles render needs them hidden. What the upkeep changed is printed on the console and, in the interface,
 is an undo step of its own ("LDRM EEVEE upkeep"). A file that is up to date is not changed by opening it.
 """
 
@@ -51,7 +52,9 @@ _last_change = 0.0
 
 def needs_refit(light, scene=None) -> bool:
     """True when ``light``'s helpers must be rebuilt, not only re-synced: its power or method changed, the spot
-    count, an object started or stopped using the light (a linked duplicate), or, for the shell, the radius or
+    count, an object started or stopped using the light (a linked duplicate), the helpers are not in ``scene``
+    (a Shift+D copy has none of its own yet; a pasted light's collection is linked nowhere), or, for the shell,
+    the radius or
     shadow clip start (its size follows them) or, in ``scene``, the shadow step count asks for the other kind of
     shell or the halftone's near-wall correction is of another version (``eevee_shell.kind_changed``)."""
     helpers = EeveeHelpers(light)
@@ -59,6 +62,8 @@ def needs_refit(light, scene=None) -> bool:
     if helpers.power_changed() or built != eevee.method_of(light):
         return True
     users = len(light_users(light))
+    if scene is not None and not helpers.in_scene(scene):
+        return True  # pasted or appended with a collection that no scene shows, or a copy's borrowed one
     if built == "SPOTS":
         return len(helpers.spots()) != users * light.ldrm.eevee_spots
     shells = helpers.shell_objects()
@@ -69,12 +74,14 @@ def needs_refit(light, scene=None) -> bool:
     return scene is not None and eevee_shell.kind_changed(light, scene)
 
 
-def update_scene(scene) -> list[tuple[str, str]]:
+def update_scene(scene, refresh: bool = True) -> list[tuple[str, str]]:
     """Bring the EEVEE helpers of every enabled LDRM light in ``scene`` up to date and render them only in EEVEE;
     returns (light name, what was done) for each thing done: "shown" / "hidden"
     (:meth:`EeveeHelpers.show_for_engine`), "refit", "settings", "view", "shadow links", or "failed: <why>" (a
     light whose map cannot be read keeps its helpers; the others are still updated). Writes nothing that is
-    already so, so an up-to-date file stays unmodified."""
+    already so, so an up-to-date file stays unmodified. Without ``refresh`` (the preference *Keep EEVEE Up to
+    Date* off) only the helpers' visibility per engine and their linking follow, which every render needs to be
+    right in Cycles; nothing is re-made."""
     done = []
     # the lights first: a re-fit replaces helper objects, so scene.objects must not be walked while it runs
     lights = [la for la in dict.fromkeys(o.data for o in scene.objects if o.type == "LIGHT" and o.data is not None)
@@ -82,7 +89,9 @@ def update_scene(scene) -> list[tuple[str, str]]:
     for light in [la for la in lights if la.ldrm.enabled and la.ldrm.eevee_active]:  # not the helpers
         helpers = EeveeHelpers(light)
         try:
-            if needs_refit(light, scene):
+            if not refresh:
+                pass
+            elif needs_refit(light, scene):
                 if eevee.refresh(light, scene):
                     done.append((light.name, "refit"))
             else:  # both, when both changed: the next render must not wait for another pass
@@ -116,10 +125,10 @@ def enabled() -> bool:
     return prefs is None or bool(prefs.keep_eevee_current)
 
 
-def _update_logged(scene) -> bool:
+def _update_logged(scene, refresh: bool = True) -> bool:
     """:func:`update_scene`, printing what it did and each failure once (the timer may meet the same missing map
     many times); True if it changed anything."""
-    done = update_scene(scene)
+    done = update_scene(scene, refresh)
     changed = [(name, what) for name, what in done if not what.startswith("failed")]
     if changed:
         print("LDRM: EEVEE brought up to date: " + ", ".join(f"{name} ({what})" if name else what
@@ -137,11 +146,9 @@ def _tick():
     if wait > 0.0:
         return wait
     wm = bpy.context.window_manager
-    if not enabled():
-        return None
     for win in (wm.windows if wm is not None else []):
         with bpy.context.temp_override(window=win):  # the window gives the scene and view layer
-            if _update_logged(win.scene) and bpy.ops.ed.undo_push.poll():
+            if _update_logged(win.scene, enabled()) and bpy.ops.ed.undo_push.poll():
                 bpy.ops.ed.undo_push(message="LDRM EEVEE upkeep")
     return None
 
@@ -150,7 +157,7 @@ def note_change() -> bool:
     """Something changed in the interface: (re)start the quiet period and make sure the timer will run. Returns
     whether the timer is waiting (only while some light has EEVEE helpers)."""
     global _last_change
-    if not enabled() or not any(la.ldrm.eevee_active for la in bpy.data.lights):
+    if not any(la.ldrm.eevee_active for la in bpy.data.lights):
         return False
     _last_change = time.monotonic()
     if not bpy.app.timers.is_registered(_tick):
@@ -166,8 +173,8 @@ def _on_depsgraph_update(scene, depsgraph=None):
 
 @persistent
 def _on_render_pre(scene, depsgraph=None):
-    if bpy.app.background and enabled():
-        _update_logged(scene)
+    if bpy.app.background:
+        _update_logged(scene, enabled())
 
 
 @persistent

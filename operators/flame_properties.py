@@ -52,7 +52,7 @@ class LdrmFlameSettings(bpy.types.PropertyGroup):
             description="Show the baked flame sprites as a fan of planes at this light (paper 5: flames drawn "
                         "as 2D textures on rectangles arranged like a fan). Off hides the fan"),
         "directory": StringProperty(
-            name="Flame Folder", subtype="DIR_PATH", default="",
+            name="Flame Folder", subtype="DIR_PATH", default="", options={"PATH_SUPPORTS_BLEND_RELATIVE"},
             description="Where the flame frames go. Empty: //ldrm/<light name>_flame/ beside the blend file"),
         "file_format": EnumProperty(name="File Format", items=_FILE_FORMATS, default="exr",
                                     description="File type of the flame frames"),

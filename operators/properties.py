@@ -47,7 +47,7 @@ class LdrmLightSettings(bpy.types.PropertyGroup):
             description="Make this point light a Local Dynamic Radiance Map: its light varies by direction and "
                         "time like fire, from a baked cube map (Cycles). Off: a plain point light again"),
         "directory": StringProperty(
-            name="Bake Folder", subtype="DIR_PATH", default="",
+            name="Bake Folder", subtype="DIR_PATH", default="", options={"PATH_SUPPORTS_BLEND_RELATIVE"},
             description="Where the baked maps go. Empty: //ldrm/<light name>/ beside the blend file"),
         "strength": FloatProperty(
             name="Strength", default=1.0, min=0.0, soft_max=10.0, update=_strength_update,

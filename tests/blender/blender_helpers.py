@@ -201,6 +201,14 @@ def save_blend(path):
     bpy.ops.wm.save_as_mainfile(filepath=str(path))
 
 
+def bake_for_both_engines(obj, blend_path):
+    """Save the file at ``blend_path``, bake ``obj``'s LDRM (into //ldrm/ beside it) and set it up for EEVEE."""
+    save_blend(blend_path)
+    select_only(obj)
+    assert bpy.ops.ldrm.bake() == {"FINISHED"}
+    assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
+
+
 # ----- shared by the projection and operator tests ---------------------------------------------------------
 
 PANO_ROTATION = (math.pi / 2, 0.0, -math.pi / 2)  # equirect_directions() gives this camera's pixel directions

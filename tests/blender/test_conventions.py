@@ -68,9 +68,11 @@ def test_the_upkeep_preference_switches_the_automatic_refresh_off(ldrm, tmp_path
     assert ldrm.operators.eevee.is_stale(obj.data)
     try:
         prefs.keep_eevee_current = False
-        assert not watch.enabled() and not watch.note_change()
+        assert not watch.enabled()
+        scene.render.engine = "CYCLES"
         watch._on_render_pre(scene)
         assert ldrm.operators.eevee.is_stale(obj.data)
+        assert obj.data.ldrm.eevee_collection.hide_render  # still hidden from Cycles, which would see the shell
     finally:
         prefs.keep_eevee_current = True
     assert watch.enabled()

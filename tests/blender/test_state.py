@@ -32,10 +32,7 @@ def _room(tmp_path, jitter=0.05, method="SPOTS"):
     obj.data.ldrm.eevee_spots = 16
     obj.data.ldrm.eevee_method = method
     bh.add_camera((2.5, -2.5, 1.2), (np.radians(88), 0.0, np.radians(45)), lens=12.0)
-    bh.save_blend(tmp_path / "room.blend")
-    bh.select_only(obj)
-    assert bpy.ops.ldrm.bake() == {"FINISHED"}
-    assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
+    bh.bake_for_both_engines(obj, tmp_path / "room.blend")
     return scene, obj
 
 

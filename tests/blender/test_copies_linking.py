@@ -1,0 +1,124 @@
+"""A torch in a studio's pipeline: copied with Shift+D and Alt+D, and restricted by light linking, it renders in
+EEVEE as in Cycles on the next render, with no button.
+
+EEVEE renders are compared with the same scene with every LDRM light unticked (the plain lights), region by
+region, as Cycles is: the map is energy-normalised, so each light's mean level is its plain light's."""
+
+import math
+
+import bpy
+import numpy as np
+import pytest
+
+import blender_helpers as bh
+from test_eevee import eevee_settings
+
+RES = (96, 32)        # three regions side by side, one light each
+EEVEE_SAMPLES = 2
+# EEVEE's LDRM level over its plain light's, per region. A light whose EEVEE helpers are missing (silenced,
+# nothing in its place) renders at the other lights' spill only: 0.35 of the plain level was measured.
+LEVEL_TOL = 0.15
+LINKED_DARK = 0.02    # light reaching a wall that the light's receivers leave out, over its unlinked level
+
+
+def _corridor(tmp_path):
+    """A long room, the camera looking along its wall, one torch at the left third, set up for EEVEE."""
+    scene = bpy.context.scene
+    bh.cycles(scene, res=RES, samples=8, bounces=0)
+    scene.frame_start = scene.frame_end = 1
+    bh.add_box_room(half=(4.5, 1.0, 1.0), center=(0.0, 0.0, 1.0))
+    bh.add_camera((0.0, -0.99, 1.0), (math.radians(90), 0.0, 0.0), lens=8.0)
+    obj = bh.add_point_light(energy=200.0, location=(-3.0, 0.6, 1.0), radius=0.0)
+    obj.data.ldrm.size = 16
+    bh.bake_for_both_engines(obj, tmp_path / "corridor.blend")
+    return scene, obj
+
+
+def _thirds(px):
+    lum = bh.luminance(px)
+    w = lum.shape[1] // 3
+    return np.array([lum[:, k * w:(k + 1) * w].mean() for k in range(3)])
+
+
+def _ldrm_over_plain(tmp_path, scene, tag):
+    lights = [la for la in bpy.data.lights if la.ldrm.enabled]
+    on = _thirds(bh.render(tmp_path / f"{tag}_on.exr"))
+    for la in lights:
+        la.ldrm.enabled = False
+    off = _thirds(bh.render(tmp_path / f"{tag}_off.exr"))
+    for la in lights:
+        la.ldrm.enabled = True
+    return on / off
+
+
+def _duplicate(obj, linked: bool):
+    bh.select_only(obj)
+    assert bpy.ops.object.duplicate(linked=linked) == {"FINISHED"}
+    return bpy.context.active_object
+
+
+def test_shift_d_and_alt_d_copies_render_in_eevee_as_in_cycles(ldrm, tmp_path):
+    scene, obj = _corridor(tmp_path)
+    helpers = ldrm.operators.eevee_helpers.EeveeHelpers
+    copy = _duplicate(obj, linked=False)   # Shift+D: its own light data, the original's map
+    copy.location.x = 0.0
+    ldrm.operators.eevee_watch.update_scene(scene)  # what the next render does first
+    assert {o.parent for o in helpers(copy.data).shell_objects()} == {copy}
+    assert {o.parent for o in helpers(obj.data).shell_objects()} == {obj}
+    twin = _duplicate(obj, linked=True)    # Alt+D: the same light data
+    twin.location.x = 3.0
+    assert copy.data is not obj.data and twin.data is obj.data
+    assert ldrm.node_groups.light_tree.map_owner(copy.data) == obj.data.name
+    eevee_settings(scene, res=RES, samples=EEVEE_SAMPLES)
+    eevee = _ldrm_over_plain(tmp_path, scene, "eevee")  # render_pre brings the helpers up to date
+    print(f"EEVEE LDRM / plain by region: {np.round(eevee, 3)}")
+    assert len(helpers(obj.data).twins()) == 1 and len(helpers(obj.data).shell_objects()) == 4
+    assert len(helpers(copy.data).shell_objects()) == 2
+    assert helpers(copy.data).collection != helpers(obj.data).collection
+    assert np.all(np.abs(eevee - 1.0) < LEVEL_TOL), eevee
+    bh.cycles(scene, res=RES, samples=8, bounces=0)
+    cycles = _ldrm_over_plain(tmp_path, scene, "cycles")
+    print(f"Cycles LDRM / plain by region: {np.round(cycles, 3)}")
+    assert np.all(np.abs(cycles - 1.0) < LEVEL_TOL), cycles
+
+
+def test_a_shift_d_copy_gets_its_own_flicker_and_folder_on_its_next_bake(ldrm, tmp_path):
+    scene, obj = _corridor(tmp_path)
+    obj.data.ldrm.directory = "//shared_bake/"
+    assert bpy.ops.ldrm.bake() == {"FINISHED"}
+    folder = bpy.path.abspath("//shared_bake/")
+    hashes = ldrm.ldrm_addon.bake.load_manifest(folder)["files"]
+    copy = _duplicate(obj, linked=False)
+    assert copy.data.ldrm.seed == obj.data.ldrm.seed and copy.data.ldrm.directory == obj.data.ldrm.directory
+    bh.select_only(copy)
+    assert bpy.ops.ldrm.bake() == {"FINISHED"}
+    assert copy.data.ldrm.seed != obj.data.ldrm.seed
+    assert ldrm.operators.common.bake_folder(copy.data) != ldrm.operators.common.bake_folder(obj.data)
+    assert ldrm.node_groups.light_tree.map_owner(copy.data) is None
+    assert ldrm.ldrm_addon.bake.load_manifest(folder)["files"] == hashes  # the original's bake is untouched
+    assert obj.data.ldrm.image != copy.data.ldrm.image
+
+
+def test_light_linking_is_honoured_in_eevee(ldrm, tmp_path):
+    """The torch lights only a ball (its receiver collection), which the camera does not see: the walls get
+    nothing, as in Cycles; unlinked again, they are lit as before."""
+    scene, obj = _corridor(tmp_path)
+    box = bh.add_uv_sphere("Ball", 0.3, bh.diffuse_material("Grey"), segments=16, rings=8, inward=False)
+    box.location = (-3.0, 0.2, 0.6)
+    box.visible_camera = False
+    eevee_settings(scene, res=RES, samples=EEVEE_SAMPLES)
+    unlinked = bh.luminance(bh.render(tmp_path / "unlinked.exr"))
+    receivers = bpy.data.collections.new("Torch receivers")
+    receivers.objects.link(box)
+    obj.light_linking.receiver_collection = receivers
+    linked = bh.luminance(bh.render(tmp_path / "linked.exr"))
+    twin = next(o for o in obj.children if o.get("ldrm_eevee_shell") == "twin")
+    assert twin.light_linking.receiver_collection == receivers
+    walls = unlinked > 0.05 * unlinked.max()
+    ratio = linked[walls].mean() / unlinked[walls].mean()
+    print(f"EEVEE wall level with the light linked to the ball only: {ratio:.4f}")
+    assert walls.mean() > 0.1 and ratio < LINKED_DARK
+    obj.light_linking.receiver_collection = None
+    again = bh.luminance(bh.render(tmp_path / "again.exr"))
+    assert twin.light_linking.receiver_collection is None
+    assert again[walls].mean() == pytest.approx(unlinked[walls].mean(), rel=0.05)
