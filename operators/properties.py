@@ -55,12 +55,15 @@ class LdrmLightSettings(bpy.types.PropertyGroup):
         **_engine_properties(),
         "auto_size": BoolProperty(
             name="Auto Size", default=True,
-            description="Pick the smallest map size whose lookup error stays under the tolerance, capped where "
-                        "the camera could not see finer detail on the lit surfaces (decided at bake time)"),
+            description="Pick the smallest map size whose error the render cannot show (or that stays under a "
+                        "typed Tolerance), capped where the camera could not see finer detail on the lit "
+                        "surfaces (decided at bake time, from the camera, view transform and render samples)"),
         "tolerance": FloatProperty(
-            name="Tolerance", default=1e-3, min=1e-5, max=0.1, soft_min=1e-4, soft_max=1e-2, precision=5,
+            name="Tolerance", default=0.0, min=0.0, max=0.1, soft_min=0.0, soft_max=1e-2, precision=5,
             step=0.01, description="Largest allowed difference between the baked map and the exact flicker "
-                                   "pattern, as a fraction of its brightness range (Auto Size)"),
+                                   "pattern, as a fraction of its brightness range (Auto Size). Zero for "
+                                   "automatic: what the render can show, half an 8-bit step through the "
+                                   "scene's view transform or the render's own noise, whichever is larger"),
         "auto_size_info": StringProperty(name="Auto Size Result", default="", options={"HIDDEN"},
                                          description="What Auto Size chose at the last bake, and why"),
         "jitter_amplitude": FloatProperty(

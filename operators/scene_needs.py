@@ -1,10 +1,14 @@
-"""What a scene can show: of a light's map, the smallest angle one camera pixel covers seen from the light; of
-its flame, how many camera pixels tall the sprite is.
+"""What a scene can show: of a light's map, the smallest angle one camera pixel covers seen from the light and
+the error the picture can show (:class:`ldrm_addon.sight.Sight`); of its flame, how many camera pixels tall the
+sprite is.
 
 Rays from the scene camera through a coarse grid of pixels find the surfaces the camera sees; those the light
 reaches (a ray back to the light is not blocked) are the lit surfaces. A pixel's footprint there, divided by the
 distance to the light, is the angle that pixel covers seen from the light; a cube texel finer than the smallest
-such angle cannot change any pixel. The engine's ``autosize.choose_size`` takes it from here.
+such angle cannot change any pixel. The same points give the light's typical level on the lit surfaces (a
+diffuse surface of albedo ALBEDO under the light's mean power). The scene's view transform (with its look,
+exposure and gamma) is measured once through Blender's own colour management, and its render engine and samples
+give the render's noise. The engine's ``autosize.choose_size`` takes it from here.
 
 The flame's fan stands upright at the light; its height in camera pixels (the larger of its projected height
 and its projected width over the sprite's aspect, so a fan seen from above counts too), largest over the frame
@@ -14,38 +18,52 @@ range, goes to the engine's ``flame_size.choose_height``.
 from __future__ import annotations
 
 import dataclasses
+import math
+import os
+import statistics
+import tempfile
 
 import bpy
+import numpy as np
 
 from ..ldrm_addon.autosize import choose_size
+from ..ldrm_addon.blackbody import LUMINANCE_REC709
+from ..ldrm_addon.sight import Sight, ViewCurve, render_noise
 from ..ldrm_addon.flame_size import choose_height, rescale
 from .common import scene_frames
 from .flame_properties import flame_params
 from .properties import ldrm_params
 
 GRID = (32, 18)
+#: Albedo assumed for the lit surfaces in the estimate of the light's level (each level is checked two stops
+#: either side, see ldrm_addon.sight.LEVEL_STOPS).
+ALBEDO = 0.5
+#: A point light of power P lights a diffuse surface of albedo a, at distance d and incidence theta, to
+#: a P cos(theta) / (4 pi^2 d^2): measured 2.527 for 100 W at 1 m on white (formula 2.533), Cycles 4.5 and 5.2.
+POINT_RADIANCE = 1.0 / (4.0 * math.pi ** 2)
+#: Scene-linear light levels at which the view transform is measured (log-spaced; 16-bit output).
+CURVE_LEVELS = np.geomspace(1e-4, 256.0, 160)
 #: Frames of the scene's range at which the flame's size on screen is measured (evenly spread, ends included).
 FLAME_FRAMES = 9
 
 
-def pixel_angle(scene, light_obj, grid=GRID) -> float | None:
-    """Smallest angle (radians) a camera pixel subtends seen from ``light_obj`` over lit visible surfaces, or None
-    without a camera or when the camera sees nothing the light reaches."""
+def lit_points(scene, light_obj, grid=GRID) -> list[tuple[float, float]] | None:
+    """(angle, irradiance factor) at the lit surface points the camera sees through a ``grid`` of pixels: the
+    angle (radians) a camera pixel there subtends seen from ``light_obj``, and cos(incidence) / distance^2 from
+    the light. None without a perspective camera (orthographic and panoramic cameras have no simple per-pixel
+    angle); empty when the camera sees nothing the light reaches."""
     cam = scene.camera
-    if cam is None or cam.type != "CAMERA":
+    if cam is None or cam.type != "CAMERA" or cam.data.type != "PERSP":
         return None
     depsgraph = bpy.context.evaluated_depsgraph_get()
     r = scene.render
     res_x = max(1, int(r.resolution_x * r.resolution_percentage / 100))
     frame = [cam.matrix_world @ v for v in cam.data.view_frame(scene=scene)]  # tr, br, bl, tl
     origin = cam.matrix_world.translation
-    pano = cam.data.type != "PERSP"
-    if pano:
-        return None  # orthographic / panoramic: no simple per-pixel angle; accuracy decides alone
     tr, br, bl, tl = frame
     width_world = (tr - tl).length
     light_pos = light_obj.matrix_world.translation
-    best = None
+    out = []
     for i in range(grid[0]):
         for j in range(grid[1]):
             u, v = (i + 0.5) / grid[0], (j + 0.5) / grid[1]
@@ -66,20 +84,135 @@ def pixel_angle(scene, light_obj, grid=GRID) -> float | None:
                 continue  # in shadow: the map does not reach it
             pix = (width_world / res_x) * ((loc - origin).length / dist_plane)  # pixel size at the hit, face-on
             cos_cam = max(abs(normal.dot(ray)), 0.2)
-            cos_light = max(abs(normal.dot(to_light.normalized())), 0.2)
-            angle = pix / cos_cam * cos_light / r_light
-            best = angle if best is None else min(best, angle)
-    return best
+            cos_in = abs(normal.dot(dl))
+            angle = pix / cos_cam * max(cos_in, 0.2) / r_light
+            out.append((angle, cos_in / r_light ** 2))
+    return out
+
+
+def pixel_angle(scene, light_obj, grid=GRID) -> float | None:
+    """Smallest angle (radians) a camera pixel subtends seen from ``light_obj`` over lit visible surfaces, or None
+    without a perspective camera or when the camera sees nothing the light reaches."""
+    points = lit_points(scene, light_obj, grid)
+    return min(a for a, _ in points) if points else None
+
+
+def light_level(light_obj, points) -> float | None:
+    """Scene-linear level of a typical lit surface under the light's mean radiance: a diffuse surface of albedo
+    ALBEDO at the median irradiance factor of ``points`` (:func:`lit_points`), before the scene's exposure.
+    None without points."""
+    if not points:
+        return None
+    la = light_obj.data
+    power = la.energy * la.ldrm.strength * float(np.dot(tuple(la.color), LUMINANCE_REC709))
+    power *= 2.0 ** getattr(la, "exposure", 0.0)  # Light.exposure (Blender 4.5 and later)
+    level = ALBEDO * power * POINT_RADIANCE * statistics.median(f for _, f in points)
+    return level if level > 0.0 else None
+
+
+_VIEW_PROPS = ("view_transform", "look", "exposure", "gamma", "use_white_balance", "white_balance_temperature",
+               "white_balance_tint")
+_curves: dict[tuple, ViewCurve] = {}
+
+
+def view_key(scene) -> dict:
+    """The settings that shape the scene's view transform (a missing one reads None)."""
+    v = scene.view_settings
+    out = {"display_device": scene.display_settings.display_device}
+    for name in _VIEW_PROPS:
+        val = getattr(v, name, None)
+        out[name] = round(val, 6) if isinstance(val, float) else val
+    out["use_curve_mapping"] = bool(v.use_curve_mapping)
+    return out
+
+
+def view_curve(scene) -> ViewCurve:
+    """The scene's view transform (display device, view, look, exposure, gamma, white balance; not its custom
+    curves) as a :class:`ViewCurve`, measured once per setting: a float ramp of CURVE_LEVELS saved as a 16-bit
+    PNG through Blender's own colour management ("Save as Render") and read back."""
+    key = view_key(scene)
+    hit = _curves.get(tuple(key.items()))
+    if hit is not None:
+        return hit
+    n = len(CURVE_LEVELS)
+    tmp = bpy.data.scenes.new(".LDRM view curve")
+    ramp = bpy.data.images.new(".LDRM view ramp", n, 1, float_buffer=True, alpha=False)
+    read = None
+    try:
+        tmp.display_settings.display_device = key["display_device"]
+        for name in _VIEW_PROPS:
+            if key[name] is not None:
+                setattr(tmp.view_settings, name, getattr(scene.view_settings, name))
+        tmp.render.image_settings.file_format = "PNG"
+        tmp.render.image_settings.color_mode = "RGB"
+        tmp.render.image_settings.color_depth = "16"
+        px = np.ones((n, 4), dtype=np.float32)
+        px[:, :3] = CURVE_LEVELS[:, None]
+        ramp.pixels.foreach_set(px.ravel())
+        with tempfile.TemporaryDirectory(prefix="ldrm-view-") as folder:
+            path = os.path.join(folder, "ramp.png")
+            ramp.save_render(path, scene=tmp)
+            read = bpy.data.images.load(path)
+            read.colorspace_settings.is_data = True  # the display-referred values as stored
+            out = np.empty(n * read.channels, dtype=np.float32)
+            read.pixels.foreach_get(out)
+        grey = out.reshape(n, read.channels)[:, :3] @ LUMINANCE_REC709
+        name = key["view_transform"] + ("" if key["look"] in (None, "None") else f", {key['look']}")
+        if key["exposure"]:
+            name += f", exposure {key['exposure']:+g}"
+        curve = ViewCurve(name, tuple(CURVE_LEVELS), tuple(np.maximum.accumulate(grey)))
+    finally:
+        for img in (ramp, read):
+            if img is not None:
+                bpy.data.images.remove(img)
+        bpy.data.scenes.remove(tmp)
+    _curves[tuple(key.items())] = curve
+    return curve
+
+
+def render_key(scene) -> dict:
+    """The render settings that set its noise: engine, samples, denoising, adaptive-sampling threshold."""
+    engine = scene.render.engine
+    if engine == "CYCLES":
+        c = scene.cycles
+        return {"renderer": "cycles", "samples": int(c.samples), "denoise": bool(c.use_denoising),
+                "adaptive_threshold": round(float(c.adaptive_threshold), 6) if c.use_adaptive_sampling else 0.0}
+    if engine.startswith("BLENDER_EEVEE"):
+        return {"renderer": "eevee", "samples": int(scene.eevee.taa_render_samples), "denoise": False,
+                "adaptive_threshold": 0.0}
+    return {"renderer": engine.lower(), "samples": 1, "denoise": False, "adaptive_threshold": 0.0}
+
+
+def scene_sight(scene, light_obj, points) -> Sight:
+    """What the picture can show of ``light_obj``'s map: the scene's view transform, the light's level on the
+    lit ``points`` (:func:`lit_points`) and the render's noise."""
+    rk = render_key(scene)
+    noise, noise_from = render_noise(rk["renderer"], max(1, rk["samples"]), rk["denoise"], rk["adaptive_threshold"])
+    level = light_level(light_obj, points)
+    if level is not None:
+        level_from = f"median of {len(points)} lit points the camera sees, albedo {ALBEDO:g}"
+    elif points is None:
+        level_from = "no perspective camera: levels swept around mid-grey"
+    else:
+        level_from = "the camera sees nothing the light reaches: levels swept around mid-grey"
+    about = {"noise_from": noise_from, "level_from": level_from, "inputs": {**view_key(scene), **rk}}
+    return Sight(view_curve(scene), level=level, noise=noise, about=about)
 
 
 def resolve_params(obj, scene):
-    """Engine parameters of ``obj``'s light with Auto Size applied; returns (params, reasons or None)."""
+    """Engine parameters of ``obj``'s light with Auto Size applied; returns (params, reasons or None). A Tolerance
+    the artist typed (above 0) holds the error to it; 0 holds it to what the picture can show."""
     light = obj.data
     params = ldrm_params(light, scene)
     if not light.ldrm.auto_size:
         return params, None
-    angle = pixel_angle(scene, obj)
-    size, reasons = choose_size(params, light.ldrm.tolerance, angle)
+    points = lit_points(scene, obj)
+    angle = min(a for a, _ in points) if points else None
+    typed = light.ldrm.tolerance
+    if typed > 0.0:
+        size, reasons = choose_size(params, typed, angle)
+    else:
+        size, reasons = choose_size(params, None, angle, sight=scene_sight(scene, obj, points))
     light.ldrm.auto_size_info = reasons["summary"]
     return dataclasses.replace(params, size=size), reasons
 

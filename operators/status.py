@@ -5,7 +5,9 @@ modulate).
 Outdated is decided from the bake itself, not from a stamp: the parameters in the bake folder's
 ``manifest.json`` are compared with what a bake would use now (the light's settings and the scene's fps and
 frame range). So a bake made by the command line, on a farm or in another Blender process is judged the same way, and
-the Blender-side bake code needs no hook. Manifests are read once per change of their modification time.
+the Blender-side bake code needs no hook. Manifests are read once per change of their modification time. A map
+that Auto Size sized to what the picture shows is outdated too when the picture could now show more of its
+error: another view transform (look, exposure, gamma), or a render with less noise (more samples, denoising on).
 """
 
 from __future__ import annotations
@@ -19,10 +21,12 @@ from bpy.props import FloatProperty, IntProperty, StringProperty
 
 from ..ldrm_addon.bake import MANIFEST, load_manifest
 from ..ldrm_addon.errors import LdrmError
+from ..ldrm_addon.sight import render_noise
 from .common import bake_folder
 from .flame_files import flame_folder
 from .flame_properties import flame_params
 from .properties import ldrm_params
+from .scene_needs import render_key, view_key
 
 # Float properties are float32; a parameter counts as changed beyond this relative difference.
 REL_TOL = 1e-6
@@ -127,9 +131,51 @@ def ldrm_status(light, scene) -> dict | None:
     now = _now(ldrm_params, light, scene)
     # Auto Size decides the size at bake time from the camera: only a typed size can make a bake outdated.
     ignore = ("size",) if light.ldrm.auto_size else ()
-    out = _summary(manifest, nbytes, mtime, changed_parameters(now, baked, ignore), scene)
+    changed = changed_parameters(now, baked, ignore)
+    auto = manifest.get("auto_size") or {}
+    if auto and light.ldrm.auto_size and light.ldrm.tolerance == 0.0 and scene is not None:
+        changed += sight_changes(auto.get("sight"), scene)
+    out = _summary(manifest, nbytes, mtime, changed, scene)
     out["size"] = int(baked.get("size", 0))
+    out["tolerance"] = tolerance_text(auto)
     return out
+
+
+def sight_changes(baked: dict | None, scene) -> list[str]:
+    """What changed since a map was sized to what the picture shows (``baked``: its manifest's ``auto_size``
+    ``sight`` record) that could let its error show now: "view transform" (any setting of it), "render noise"
+    (less of it: more samples, denoising on); "tolerance" when ``baked`` is None (the map was sized to a typed
+    tolerance, and the tolerance is now automatic)."""
+    inputs = (baked or {}).get("inputs")
+    if not inputs:
+        return ["tolerance"] if baked is None else []
+    out = []
+    now_view = view_key(scene)
+    if any(inputs.get(k) != v for k, v in now_view.items()):
+        out.append("view transform")
+    rk = render_key(scene)
+    try:
+        noise = render_noise(rk["renderer"], max(1, rk["samples"]), rk["denoise"], rk["adaptive_threshold"])[0]
+    except LdrmError:
+        return out
+    if noise < float(baked.get("noise", 0.0)) * (1.0 - 1e-6):
+        out.append("render noise")
+    return out
+
+
+def tolerance_text(auto: dict) -> str:
+    """The tolerance a map was baked to and why, in words ("" without Auto Size)."""
+    if not auto or "tolerance" not in auto:
+        return ""
+    sight = auto.get("sight")
+    if sight is None:
+        how = "typed" if auto.get("tolerance_from") == "typed" else "default"
+        return f"Tolerance {auto['tolerance']:g} ({how})"
+    if sight.get("worst", {}).get("bound") == "render noise":
+        why = f"under the render's noise: {sight.get('noise_from', '')}"
+    else:
+        why = f"under half an {sight.get('bits', 8)}-bit step through {sight.get('view', '')}"
+    return f"Tolerance {auto['tolerance']:.2g} of the range, automatic: {why}"
 
 
 def flame_status(light, scene) -> dict | None:
@@ -169,6 +215,8 @@ def draw_status(layout, light, scene) -> None:
         col.label(text=f"Map: frames {st['first']}-{st['last']}, {st['size']} px faces, "
                        f"{_megabytes(st['bytes'])}", icon="TEXTURE")
         col.label(text=f"Baked {_when(st['time'])}")
+        if st["tolerance"]:
+            col.label(text=st["tolerance"])
         if st["outdated"]:
             col.label(text="Outdated: " + ", ".join(st["reasons"][:4]).replace("_", " ")
                            + (" ..." if len(st["reasons"]) > 4 else "") + " changed", icon="ERROR")
