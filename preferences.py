@@ -12,9 +12,8 @@ class LdrmPreferences(bpy.types.AddonPreferences):
     keep_eevee_current: BoolProperty(
         name="Keep EEVEE Up to Date", default=True,
         description="Re-make the EEVEE helpers of LDRM lights by the next render whenever the light, the camera "
-                    "or the resolution changes (and after opening a file saved stale). Off: they are only shown "
-                    "or hidden for the render engine; the EEVEE panel says what is stale and Set Up EEVEE "
-                    "updates it")
+                    "or the resolution changes (and after opening a file saved stale). Off: nothing is re-made by "
+                    "itself; the EEVEE panel says what is stale and Set Up EEVEE updates it")
 
     def draw(self, context):
         self.layout.prop(self, "keep_eevee_current")

@@ -35,7 +35,7 @@ LIMIT_KEY = "ldrm_resolution_limit"  # twin data: the shadow resolution limit th
 VIEW_KEY = "ldrm_view_key"          # twin data: the camera, resolution and light places it came from
 NEAR_KEY = "ldrm_near_version"      # halftone mesh: the version of the near-wall correction its cells carry
 NEAR_PLACE = "ldrm_near_place"      # halftone mesh: where the light's users were when that correction was found
-ENGINE_HIDDEN = "ldrm_hidden_for_engine"  # helper collection: hidden from renders for a render engine not EEVEE
+ENGINE_HIDDEN = "ldrm_hidden_for_engine"  # helper collection hidden for other engines by an older set-up
 LINK_TAG = "ldrm_shadow_link"       # blocker collections made for shadow linking (operators/eevee_links.py)
 
 FACTORS = ("diffuse_factor", "specular_factor", "transmission_factor", "volume_factor")
@@ -69,6 +69,29 @@ def key_power(data, frames, energy, colour, action) -> None:
     compat.write_keys(data, "energy", 0, fr, energy, "CONSTANT", group="LDRM EEVEE", action=action)
     for ch in range(3):
         compat.write_keys(data, "color", ch, fr, colour[:, ch], "CONSTANT", group="LDRM EEVEE", action=action)
+
+
+def render_only_in_eevee(ob) -> None:
+    """Hide helper ``ob`` from every render engine but EEVEE by a driver on its *Disable in Renders*: the active
+    scene's render engine as an enum index, which is 0 for EEVEE (Blender's first engine) and more for any
+    other. No Python expression (it runs with auto-run off) and nothing changed at render time, so linked,
+    appended and instanced helpers stay out of Cycles too: Cycles treats the halftone, an opaque shadow caster
+    for EEVEE, as opaque, and pays for the twins' shadow links."""
+    fc = ob.driver_add("hide_render")
+    fc.driver.type = "SUM"
+    var = fc.driver.variables[0] if len(fc.driver.variables) else fc.driver.variables.new()
+    var.name, var.type = "engine", "CONTEXT_PROP"
+    target = var.targets[0]
+    target.context_property, target.data_path = "ACTIVE_SCENE", "render.engine"
+
+
+def renders_only_in_eevee(ob) -> bool:
+    """``ob`` carries the :func:`render_only_in_eevee` driver."""
+    ad = ob.animation_data
+    fc = ad.drivers.find("hide_render") if ad is not None else None
+    return fc is not None and fc.driver.type == "SUM" and len(fc.driver.variables) == 1 and \
+        fc.driver.variables[0].type == "CONTEXT_PROP" and fc.driver.variables[0].targets[0].data_path == \
+        "render.engine"
 
 
 def settings_key(light) -> str:
@@ -236,23 +259,19 @@ class EeveeHelpers:
         for f, v in zip(FACTORS, s.eevee_saved_factors):
             setattr(self.light, f, v if not s.enabled else 0.0)
 
-    def show_for_engine(self, scene) -> bool:
-        """Render the helpers only in EEVEE. Cycles draws nothing of them but pays for them (the twins' shadow
-        links and the shells' transparent hits), so for any other engine the collection is hidden from renders
-        and marked, so that only a collection hidden here is shown again (one the artist hid stays hidden). The
-        viewport keeps them. True if it changed anything."""
+    def hide_themselves(self) -> bool:
+        """Every helper hides itself from other engines (:func:`render_only_in_eevee`); False for helpers made
+        before that, which must be made again."""
+        return all(renders_only_in_eevee(o) for o in self.shell_objects() + self.spots())
+
+    def show_collection(self) -> bool:
+        """A collection that an older set-up hid from other engines' renders (marked ``ENGINE_HIDDEN``) is
+        shown again: the helpers hide themselves now. True if it changed anything."""
         coll = self.collection
-        if coll is None:
-            return False
-        if scene.render.engine != compat.EEVEE:
-            if coll.hide_render:
-                return False
-            coll.hide_render, coll[ENGINE_HIDDEN] = True, True
-            return True
-        if not coll.get(ENGINE_HIDDEN):
+        if coll is None or not coll.get(ENGINE_HIDDEN):
             return False
         del coll[ENGINE_HIDDEN]
-        coll.hide_render = False
+        coll.hide_render = not self.light.ldrm.enabled
         return True
 
     def remove_objects(self) -> bool:

@@ -97,7 +97,7 @@ def relink_shadows(eevee: bool = True) -> tuple[bool, list[str]]:
       light); where the light's own blockers include only some objects, its own shell is included too;
     * when ``eevee`` (the scene renders in EEVEE), every other light ignores all shells (a fill light or the sun
       must not cast a shell's shadow). For another engine those links are removed again: the shells do not
-      render there (EeveeHelpers.show_for_engine), and Cycles pays for any light with a blocker collection. A
+      render there (eevee_helpers.render_only_in_eevee), and Cycles pays for any light with a blocker collection. A
       light whose blocker collection is the artist's own is left alone.
 
     Returns (whether anything changed, the names of the lights left alone: the shells shadow them in EEVEE).
@@ -106,7 +106,7 @@ def relink_shadows(eevee: bool = True) -> tuple[bool, list[str]]:
     shells = [o for o in bpy.data.objects if o.get(SHELL_TAG) == "shell"]
     own, changed = [], False
     for ob in bpy.data.objects:
-        if ob.type != "LIGHT":
+        if ob.type != "LIGHT" or ob.library is not None:  # a linked light keeps the links its file gave it
             continue
         if _is_helper_light(ob):
             user = ob.parent

@@ -41,7 +41,7 @@ from ..ldrm_addon.shell import (ShellLevels, cell_reach, halftone_cell_count, ha
 from ..node_groups import halftone, projection
 from .common import light_users
 from .eevee_helpers import (HALF_KEY, KIND_KEY, LIMIT_KEY, NEAR_KEY, NEAR_PLACE, SHELL_TAG, VIEW_KEY,
-                            EeveeHelpers, key_power, silence_node_tree, sync_twin)
+                            EeveeHelpers, key_power, render_only_in_eevee, silence_node_tree, sync_twin)
 from .eevee_rays import first_surface, nearest_surface, own_parts
 from .eevee_view import place, resolution_limit, view_key
 
@@ -280,6 +280,8 @@ def build(light, scene, coll, users: list, frames: list[int], rgb: np.ndarray, l
         s.visible_camera = s.visible_diffuse = s.visible_glossy = False
         s.visible_transmission = s.visible_volume_scatter = False
         s.display_type = "WIRE"
+        for o in (t, s):
+            render_only_in_eevee(o)
         if group is not None:
             s.modifiers.new(MODIFIER, "NODES").node_group = group
     return {"method": "shell", "spots": 0, "objects": len(users), "frames": len(frames), "shadowed": 1}

@@ -18,7 +18,8 @@ from ..ldrm_addon.cubemap import CubeLayout
 from ..ldrm_addon.errors import BakeIOError
 from ..ldrm_addon.imageio import read_image
 from .common import light_users
-from .eevee_helpers import NEEDS_SHADOW, SHELL_TAG, SPOT_TAG, EeveeHelpers, key_power, silence_node_tree
+from .eevee_helpers import (NEEDS_SHADOW, SHELL_TAG, SPOT_TAG, EeveeHelpers, key_power, render_only_in_eevee,
+                            silence_node_tree)
 
 
 def solve_frames(layout: CubeLayout, plan: list[tuple[int, str]], count: int,
@@ -159,6 +160,7 @@ def build(light, scene, coll, users: list, frames: list[int], power, cluster: Sp
             o.rotation_mode = "QUATERNION"
             o.rotation_quaternion = down.rotation_difference(mathutils.Vector(cluster.directions[k]))
             o.hide_select = True
+            render_only_in_eevee(o)
     if not action.slots:  # a single frame keys nothing
         bpy.data.actions.remove(action)
     return {"method": "spots", "spots": count, "objects": len(users), "frames": len(frames),

@@ -10,10 +10,10 @@ the light stands. :func:`update_scene` finds what changed and does the least tha
   copied setting (the shell's size follows the radius): a re-fit (``eevee.refresh``, what *Set Up EEVEE* does);
 * another copied setting (``EeveeHelpers.settings_changed``): the spots and twins copy it again;
 * the view (``eevee_shell.view_changed``): the twins get the new view's shadow detail (``refresh_view``);
-* the render engine: the helpers render only in EEVEE (``EeveeHelpers.show_for_engine``), so Cycles does not pay
-  for them, and in EEVEE the artist's other lights ignore the shells (``eevee_links.relink_shadows``: a fill
+* the render engine: in EEVEE the artist's other lights ignore the shells (``eevee_links.relink_shadows``: a fill
   light or the sun would cast a shell's shadow), links removed again for other engines (Cycles pays for any
-  blocker set).
+  blocker set). The helpers themselves render only in EEVEE by construction
+  (``eevee_helpers.render_only_in_eevee``), nothing toggled at render time, so linked helpers behave too.
 
 When it runs:
 
@@ -26,8 +26,7 @@ When it runs:
   has done the work by then.
 
 The add-on preference *Keep EEVEE Up to Date* (on by default) switches the re-making off; the panel then says
-what is stale and *Set Up EEVEE* brings it back. The helpers' visibility per engine and their light linking
-still follow, as a Cycles render needs them hidden. What the upkeep changed is printed on the console and, in the interface,
+what is stale and *Set Up EEVEE* brings it back. The helpers' light linking still follows. What the upkeep changed is printed on the console and, in the interface,
 is an undo step of its own ("LDRM EEVEE upkeep"). A file that is up to date is not changed by opening it.
 """
 
@@ -41,7 +40,7 @@ from bpy.app.handlers import persistent
 from .. import compat
 from ..ldrm_addon.errors import LdrmError
 from . import eevee, eevee_shell
-from .common import light_users
+from .common import light_users, link_helper_collection
 from .eevee_helpers import EeveeHelpers
 from .eevee_links import relink_shadows
 
@@ -59,7 +58,7 @@ def needs_refit(light, scene=None) -> bool:
     shell or the halftone's near-wall correction is of another version (``eevee_shell.kind_changed``)."""
     helpers = EeveeHelpers(light)
     built = helpers.built_method()
-    if helpers.power_changed() or built != eevee.method_of(light):
+    if helpers.power_changed() or built != eevee.method_of(light) or not helpers.hide_themselves():
         return True
     users = len(light_users(light))
     if scene is not None and not helpers.in_scene(scene):
@@ -76,17 +75,23 @@ def needs_refit(light, scene=None) -> bool:
 
 def update_scene(scene, refresh: bool = True) -> list[tuple[str, str]]:
     """Bring the EEVEE helpers of every enabled LDRM light in ``scene`` up to date and render them only in EEVEE;
-    returns (light name, what was done) for each thing done: "shown" / "hidden"
-    (:meth:`EeveeHelpers.show_for_engine`), "refit", "settings", "view", "shadow links", or "failed: <why>" (a
+    returns (light name, what was done) for each thing done: "refit", "settings", "view", "shown" (an older
+    set-up's collection shown again: :meth:`EeveeHelpers.show_collection`), "shadow links", or "failed: <why>" (a
     light whose map cannot be read keeps its helpers; the others are still updated). Writes nothing that is
     already so, so an up-to-date file stays unmodified. Without ``refresh`` (the preference *Keep EEVEE Up to
-    Date* off) only the helpers' visibility per engine and their linking follow, which every render needs to be
-    right in Cycles; nothing is re-made."""
+    Date* off) only the helpers' linking follows; nothing is re-made."""
     done = []
     # the lights first: a re-fit replaces helper objects, so scene.objects must not be walked while it runs
     lights = [la for la in dict.fromkeys(o.data for o in scene.objects if o.type == "LIGHT" and o.data is not None)
               if la.type == "POINT"]
-    for light in [la for la in lights if la.ldrm.enabled and la.ldrm.eevee_active]:  # not the helpers
+    for light in [la for la in lights if la.ldrm.enabled and la.ldrm.eevee_active and la.library is not None]:
+        # linked from a library: its helpers were made in that file and come with it; only a shot that does not
+        # show their collection yet gets it, under its own "LDRM Helpers" (local data)
+        helpers = EeveeHelpers(light)
+        if helpers.collection is not None and not helpers.in_scene(scene):
+            link_helper_collection(scene, helpers.collection)
+            done.append((light.name, "linked helpers shown"))
+    for light in [la for la in lights if la.ldrm.enabled and la.ldrm.eevee_active and la.library is None]:
         helpers = EeveeHelpers(light)
         try:
             if not refresh:
@@ -102,8 +107,8 @@ def update_scene(scene, refresh: bool = True) -> list[tuple[str, str]]:
                     done.append((light.name, "view"))
         except LdrmError as exc:  # e.g. a map file deleted since: the panel's Update button reports it too
             done.append((light.name, f"failed: {exc}"))
-        if helpers.show_for_engine(scene):  # after a re-fit, which shows the helpers (follow_checkbox)
-            done.append((light.name, "shown" if scene.render.engine == compat.EEVEE else "hidden"))
+        if helpers.show_collection():  # an older set-up's collection, hidden from Cycles; the helpers do it now
+            done.append((light.name, "shown"))
     if lights:
         changed, own = relink_shadows(eevee=scene.render.engine == compat.EEVEE)
         if changed:

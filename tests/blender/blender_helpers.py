@@ -129,22 +129,37 @@ def plain_light_instead(obj):
     ref = bpy.data.objects.new("Plain Reference", data)
     bpy.context.scene.collection.objects.link(ref)
     ref.parent = obj
-    before = [o.hide_render for o in hidden]
+    before = [(o.hide_render, _engine_driver(o) is not None and _engine_driver(o).mute) for o in hidden]
     coll = getattr(getattr(src, "ldrm", None), "eevee_collection", None)
     coll_before = coll.hide_render if coll is not None else None
     try:
         for o in hidden:
-            o.hide_render = True
+            hide_from_renders(o)
         if coll is not None:
             coll.hide_render = True
         yield ref
     finally:
-        for o, h in zip(hidden, before):
+        for o, (h, muted) in zip(hidden, before):
             o.hide_render = h
+            if _engine_driver(o) is not None:
+                _engine_driver(o).mute = muted
         if coll is not None:
             coll.hide_render = coll_before
         bpy.data.objects.remove(ref)
         bpy.data.lights.remove(data)
+
+
+def _engine_driver(ob):
+    ad = ob.animation_data
+    return ad.drivers.find("hide_render") if ad is not None else None
+
+
+def hide_from_renders(ob):
+    """*Disable in Renders* on ``ob``, also for an EEVEE helper, whose own driver would show it in EEVEE again
+    (muted)."""
+    if _engine_driver(ob) is not None:
+        _engine_driver(ob).mute = True
+    ob.hide_render = True
 
 
 def render_plain(path, obj, frame=None):

@@ -72,7 +72,8 @@ def test_the_upkeep_preference_switches_the_automatic_refresh_off(ldrm, tmp_path
         scene.render.engine = "CYCLES"
         watch._on_render_pre(scene)
         assert ldrm.operators.eevee.is_stale(obj.data)
-        assert obj.data.ldrm.eevee_collection.hide_render  # still hidden from Cycles, which would see the shell
+        bpy.context.evaluated_depsgraph_get().update()
+        assert all(o.hide_render for o in obj.children)  # the helpers hide themselves from Cycles
     finally:
         prefs.keep_eevee_current = True
     assert watch.enabled()

@@ -122,3 +122,53 @@ def test_light_linking_is_honoured_in_eevee(ldrm, tmp_path):
     again = bh.luminance(bh.render(tmp_path / "again.exr"))
     assert twin.light_linking.receiver_collection is None
     assert again[walls].mean() == pytest.approx(unlinked[walls].mean(), rel=0.05)
+
+
+def _shot_with_torch_from(lib, names, kind, tmp_path):
+    """A new shot (a room and a camera of its own) with the library's torch objects appended or linked, as File >
+    Append / File > Link do."""
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    scene.frame_start = scene.frame_end = 1
+    bh.add_box_room(half=(2.0, 1.0, 1.0), center=(0.0, 0.0, 1.0))
+    bh.add_camera((0.0, -0.99, 1.0), (math.radians(90), 0.0, 0.0), lens=10.0)
+    bh.save_blend(tmp_path / kind / "shot.blend")
+    op = bpy.ops.wm.link if kind == "link" else bpy.ops.wm.append
+    assert op(directory=str(lib) + "/Object/", files=[{"name": n} for n in names]) == {"FINISHED"}
+    return scene
+
+
+def test_a_linked_torch_renders_as_the_appended_one_in_both_engines(ldrm, tmp_path):
+    """The helpers hide themselves from Cycles (a driver on Disable in Renders), so a torch linked from a file
+    saved with its EEVEE set-up, which the add-on cannot change, renders as the appended copy. Cycles used to see
+    the halftone shell as an opaque caster there (5 % darker, speckled)."""
+    scene = bpy.context.scene
+    scene.frame_start = scene.frame_end = 1
+    obj = bh.add_point_light(energy=200.0, location=(0.0, 0.6, 1.0), radius=0.06)
+    obj.data.ldrm.size = 16
+    lib = tmp_path / "lib" / "torch.blend"
+    bh.bake_for_both_engines(obj, lib)
+    assert any(o.get("ldrm_eevee_shell") == "shell" and o.modifiers for o in obj.children)  # the halftone
+    scene.render.engine = bh.eevee_engine()
+    bh.save_blend(lib)
+    names = [o.name for o in bpy.data.objects]
+    px = {}
+    for kind in ("append", "link"):
+        shot = _shot_with_torch_from(lib, names, kind, tmp_path)
+        assert all(o.library is not None for o in shot.objects if o.name in names) == (kind == "link")
+        bh.cycles(shot, res=RES, samples=8, bounces=0)
+        px[kind, "cycles"] = bh.render(tmp_path / kind / "cycles.exr")
+        if kind == "append":  # the reference: the same without any helper
+            helpers = [o for o in shot.objects if "ldrm_eevee_shell" in o]
+            for o in helpers:
+                bh.hide_from_renders(o)
+            px["none", "cycles"] = bh.render(tmp_path / kind / "cycles_none.exr")
+            for o in helpers:
+                bh._engine_driver(o).mute = False
+        eevee_settings(shot, res=RES, samples=EEVEE_SAMPLES)
+        px[kind, "eevee"] = bh.render(tmp_path / kind / "eevee.exr")
+    for engine in ("cycles", "eevee"):
+        diff = bh.rel_diff(px["link", engine], px["append", engine])
+        print(f"{engine}: linked vs appended {diff:.2e}")
+        assert diff < 1e-3
+    assert bh.rel_diff(px["link", "cycles"], px["none", "cycles"]) < 1e-3  # Cycles sees no helper at all

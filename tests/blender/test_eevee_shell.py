@@ -361,15 +361,19 @@ def test_eevee_follows_what_the_artist_changes_by_the_next_render(ldrm, tmp_path
     assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
     first = _twin_data().shadow_maximum_resolution
     assert 0.0 < first < ldrm.operators.eevee_view.LIMIT_MAX / 2
-    coll = light.ldrm.eevee_collection
-    # rendered only in EEVEE: Cycles draws nothing of the helpers but pays for them
-    assert watch.update_scene(scene) == [(light.name, "hidden")] and coll.hide_render
+    # rendered only in EEVEE by the helpers' own driver (Cycles draws nothing of them but pays for them): the
+    # engine change needs no upkeep
+    helpers = list(obj.children)
     assert watch.update_scene(scene) == []
+    bpy.context.evaluated_depsgraph_get().update()
+    assert all(o.hide_render for o in helpers if o.get("ldrm_eevee_shell"))
     scene.render.engine = ldrm.compat.EEVEE
-    assert watch.update_scene(scene) == [(light.name, "shown")] and not coll.hide_render
-    coll.hide_render = True  # hidden by the artist: stays hidden
-    assert watch.update_scene(scene) == [] and coll.hide_render
-    coll.hide_render = False
+    bpy.context.evaluated_depsgraph_get().update()
+    assert all(what == "shadow links" for _, what in watch.update_scene(scene))
+    assert not any(o.hide_render for o in helpers if o.get("ldrm_eevee_shell"))
+    scene.render.engine = "CYCLES"
+    bpy.context.evaluated_depsgraph_get().update()
+    assert all(o.hide_render for o in helpers if o.get("ldrm_eevee_shell"))
 
     scene.render.engine = "BLENDER_WORKBENCH"  # the handler runs before any engine's render; this one is quick
     scene.render.resolution_percentage = 50
@@ -461,16 +465,16 @@ def test_other_lights_ignore_the_shells_in_eevee_only(ldrm, tmp_path):
     assert fill.light_linking.blocker_collection is None
     scene.render.engine = ldrm.compat.EEVEE
     eevee_settings(scene, samples=FILL_SAMPLES)
-    assert (obj.data.name, "shown") in watch.update_scene(scene)
+    assert ("", "shadow links") in watch.update_scene(scene)
     box = _managed(obj)["shell"]
     links = fill.light_linking.blocker_collection
     assert links is not None and list(links.objects) == [box]
     assert all(i.light_linking.link_state == "EXCLUDE" for i in links.collection_objects)
     assert watch.update_scene(scene) == []  # nothing rewritten: the depsgraph handler is not woken again
 
-    _managed(obj)["twin"].hide_render = True  # the fill light alone
+    bh.hide_from_renders(_managed(obj)["twin"])  # the fill light alone
     with_shell = bh.render(tmp_path / "with.exr").mean(axis=-1)
-    box.hide_render = True
+    bh.hide_from_renders(box)
     without = bh.render(tmp_path / "without.exr").mean(axis=-1)
     darker = float(np.mean(without - with_shell > FILL_DARKER * without))
     print(f"pixels > {FILL_DARKER:.0%} darker with the shell: {darker:.4f}")
