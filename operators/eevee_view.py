@@ -9,6 +9,8 @@ so the upkeep (operators/eevee_watch.py) refreshes it only when the view or the 
 
 from __future__ import annotations
 
+import hashlib
+
 import bpy
 import numpy as np
 
@@ -106,14 +108,29 @@ def _round(v):
     return round(v, 5) if isinstance(v, float) else v
 
 
+def _keys_digest(fc) -> str:
+    """A digest of an F-curve's keys (frame, value, handles, interpolation): equal keys, equal digest. Read in
+    bulk, so a light with hundreds of dancing-shadow keys costs microseconds, not milliseconds."""
+    points = fc.keyframe_points
+    n = len(points)
+    co, left, right = (np.empty(2 * n, dtype=np.float32) for _ in range(3))
+    interp = np.empty(n, dtype=np.int32)
+    points.foreach_get("co", co)
+    points.foreach_get("handle_left", left)
+    points.foreach_get("handle_right", right)
+    points.foreach_get("interpolation", interp)
+    return hashlib.blake2b(co.tobytes() + left.tobytes() + right.tobytes() + interp.tobytes(),
+                           digest_size=12).hexdigest()
+
+
 def animated_channels(idblock) -> tuple[set, list]:
-    """The (path, index) channels of ``idblock`` that F-curves or drivers set, and its F-curves' keys as text."""
+    """The (path, index) channels of ``idblock`` that F-curves or drivers set, and a digest of its F-curves'
+    keys."""
     cb = compat.channelbag(idblock, create=False)
     curves = list(cb.fcurves) if cb is not None else []
     ad = idblock.animation_data
     drivers = list(ad.drivers) if ad is not None else []
-    keys = sorted((fc.data_path, fc.array_index, [tuple(_round(v) for v in k.co) for k in fc.keyframe_points])
-                  for fc in curves)
+    keys = sorted((fc.data_path, fc.array_index, _keys_digest(fc)) for fc in curves)
     keys += sorted((d.data_path, d.array_index, "driver") for d in drivers)
     return {(fc.data_path, fc.array_index) for fc in curves + drivers}, keys
 
