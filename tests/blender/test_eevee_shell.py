@@ -543,15 +543,21 @@ def test_the_view_key_does_not_change_with_the_frame_but_with_the_animation(ldrm
 # shell sizes away, where EEVEE's soft shadow leaks through the halftone; the cells towards it open less
 # (ldrm_addon.shell.reach_gain). Measured at 240 x 180 with 32 samples, the wall's level within 3.3 shell sizes
 # of the light over its level at 6.5-12 (each engine's LDRM render divided by its plain light's): Cycles 0.996,
-# EEVEE 1.072 with the correction, 1.280 without it (here, 96 x 72 and 8 samples: 0.999, 1.077, 1.292).
+# EEVEE 1.072 with the correction, 1.280 without it. The test renders 192 x 144 at one EEVEE sample: the levels
+# are means over hundreds of pixels, so pixels average the soft shadow's grain as samples do, and an EEVEE sample
+# costs the same at any size here (software GL: 1.2 CPU s a sample on 5.2, 3 on 5.3). Measured 1.001, 1.092-1.094,
+# 1.303 on 4.5, 5.2 and 5.3 (96 x 72 at 8 samples: 0.999, 1.077-1.085, 1.292-1.306; at 4: 1.072-1.094), in 6
+# instead of 36 CPU s of EEVEE render on 5.2. Cycles (no grain left in a level at 4 samples) the same size.
 NEAR_WALL_TOL = 0.15
-NEAR_WALL_SAMPLES = 8  # 16 gave the same levels within 0.011 (no stochastic transparency under the halftone)
+NEAR_WALL_SAMPLES = 1
+NEAR_WALL_RES = (192, 144)
+NEAR_WALL_CYCLES_SAMPLES = 4
 NEAR_REACH, FAR_REACH = (0.0, 3.3), (6.5, 12.0)
 
 
-def _near_wall_room(tmp_path, res=(96, 72)):
+def _near_wall_room(tmp_path, res=NEAR_WALL_RES):
     scene = bpy.context.scene
-    bh.cycles(scene, res=res, samples=16, bounces=0)
+    bh.cycles(scene, res=res, samples=NEAR_WALL_CYCLES_SAMPLES, bounces=0)
     bh.add_box_room()  # the wall at y = 3
     scene.frame_start = scene.frame_end = 1
     obj = bh.add_point_light(energy=300.0, location=(0.0, 2.7, 1.5), radius=0.06)
@@ -647,7 +653,7 @@ def test_a_wall_near_a_soft_light_is_lit_as_in_cycles(ldrm, tmp_path):
     assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
     twin, shell = _managed(obj)["twin"], _managed(obj)["shell"]
     reach, sees = _wall_reach(scene, obj, float(twin.data["ldrm_shell_half"]))
-    eevee_settings(scene, res=(96, 72), samples=NEAR_WALL_SAMPLES)
+    eevee_settings(scene, res=NEAR_WALL_RES, samples=NEAR_WALL_SAMPLES)
     plain_e = bh.luminance(bh.render_plain(tmp_path / "e_plain.exr", obj))
     pattern_e = bh.luminance(bh.render(tmp_path / "e_ldrm.exr")) / plain_e
     level_c, level_e = _near_level(pattern_c, reach, sees), _near_level(pattern_e, reach, sees)
