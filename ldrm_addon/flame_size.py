@@ -26,7 +26,10 @@ from a high-resolution reference (``ldrm_addon.flame_report``).
 
 :func:`choose_height` picks the lattice for what the camera shows: the sprite's height in camera pixels,
 rounded up to a multiple of 8, but never below what the model needs to stay the same flame (one step per
-frame at least; the LBM's stability limit tau >= TAU_MIN), nor above MAX_HEIGHT.
+frame at least; the LBM's stability limit tau >= TAU_MIN), nor above MAX_HEIGHT. One cell per pixel is what
+shows: finer cells cannot change a pixel, and coarser ones would lose detail the render keeps (Cycles' default
+pixel filter, Blackman-Harris 1.5 px wide, passes 0.81 of the amplitude at a pixel's Nyquist frequency, 0.95 at
+half of it), while a chaotic flame on another lattice is another flame, not a blurred one.
 """
 
 from __future__ import annotations
