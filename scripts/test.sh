@@ -69,8 +69,9 @@ done
 # ----- which suites each line runs --------------------------------------------------------------------------
 # The engine tests (tests/engine) never import bpy: on a line whose Python, numpy and OpenImageIO are exactly
 # those of another line in this run (5.3 and 5.2 today), they would repeat the same run, so only the Blender
-# tests run there.
-declare -A suites=() header=()
+# tests run there, less the few expensive render measurements that other line makes (LDRM_RENDERS_MEASURED_ON;
+# the list and why each one's code path is still covered: tests/blender/conftest.py, MEASURED_ON_ONE_LINE).
+declare -A suites=() header=() measured_on=()
 engine_keys=()
 for line in "${ready[@]}"; do
   p="${py[$line]}"
@@ -80,6 +81,7 @@ for line in "${ready[@]}"; do
   for seen in "${engine_keys[@]}"; do
     if [ "${seen#* }" = "$key" ]; then
       suites[$line]="tests/blender"
+      measured_on[$line]="${seen%% *}"
       header[$line]+=$'\n'"test: Blender $line: engine tests skipped, same Python/numpy/OpenImageIO ($key) as Blender ${seen%% *}, which ran them"
       break
     fi
@@ -91,7 +93,7 @@ done
 run_line() {  # LINE [pytest args]
   local line="$1" t0=$SECONDS
   shift
-  "${py[$line]}" -m pytest ${suites[$line]} "$@" >"$log/$line.txt" 2>&1
+  LDRM_RENDERS_MEASURED_ON="${measured_on[$line]:-}" "${py[$line]}" -m pytest ${suites[$line]} "$@" >"$log/$line.txt" 2>&1
   echo $? >"$log/$line.rc"
   echo $((SECONDS - t0)) >"$log/$line.tests_s"
 }

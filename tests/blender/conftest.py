@@ -21,6 +21,40 @@ import blender_helpers as bh  # noqa: E402
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
+# Expensive render measurements that scripts/test.sh runs on one line only when two lines share Python, numpy and
+# OpenImageIO (5.2 and 5.3 today): LDRM_RENDERS_MEASURED_ON names the line that runs them in the same run. Each
+# one's code path still runs on this line in the cheaper test named with it; what is left unmeasured here is only
+# Blender's own rendering of the same set-up. The EEVEE fidelity tests of the default method (the shell's and the
+# halftone's wall pattern, the near wall) and every Blender-data test still run on every line.
+MEASURED_ON_ONE_LINE = {
+    # the SPOTS method's wall pattern against Cycles (5.3: 47 CPU s with the first EEVEE shader compile); the
+    # cluster's EEVEE render: test_real_shadows_and_a_second_white_light_stays_white, test_only_spots_*
+    "test_eevee.py::test_eevee_wall_pattern_matches_cycles": "test_real_shadows_and_a_second_white_light_stays_white",
+    # eight renders of the toggle (18 CPU s); the toggle itself: test_untick_hides_either_methods_helpers_*
+    "test_state.py::test_untick_renders_a_plain_light_in_both_engines_and_tick_brings_the_ldrm_back":
+        "test_untick_hides_either_methods_helpers_and_tick_shows_them",
+    # Blender's penumbra at the paper's levels (20 CPU s: shaders compiled for their ray and step counts); the
+    # levels the operator applies: test_the_documented_table_is_what_the_operator_applies
+    "test_paper_settings.py::test_penumbra_width_follows_the_setting_in_both_engines":
+        "test_the_documented_table_is_what_the_operator_applies",
+    # the transparent shell's re-bake render (12 CPU s); the halftone's ([0.06]) still renders here, and the
+    # re-bake's refit: test_state.py::test_rebake_with_a_new_seed_refits_the_eevee_cluster
+    "test_eevee_shell.py::test_rebake_with_a_new_seed_shows_the_new_map_in_eevee[0.0]":
+        "test_rebake_with_a_new_seed_shows_the_new_map_in_eevee[0.06]",
+}
+
+
+def pytest_collection_modifyitems(config, items):
+    line = os.environ.get("LDRM_RENDERS_MEASURED_ON")
+    if not line:
+        return
+    for item in items:
+        cheaper = MEASURED_ON_ONE_LINE.get(item.nodeid.rsplit("/", 1)[-1])
+        if cheaper:
+            item.add_marker(pytest.mark.skip(reason=f"measured on Blender {line} in this run; its code path "
+                                                    f"runs here in {cheaper}"))
+
+
 @pytest.fixture(scope="session")
 def extension_zip(tmp_path_factory):
     import bl_pkg
