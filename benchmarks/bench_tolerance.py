@@ -2,6 +2,7 @@
 
     .venv/blender-5.2/bin/python benchmarks/bench_tolerance.py [--frames 1-48] [--render-frame 12] [--scale 50]
                                                 [--samples 16] [--out out/bench_tolerance.png]
+    .venv/blender-5.2/bin/python benchmarks/bench_tolerance.py --display-only --frames 12-12 --scale 100 --samples 48
     .venv/blender-5.2/bin/python benchmarks/bench_tolerance.py --noise
 
 The default run bakes ``sample_blends/campfire.blend`` (copied to build/bench_tolerance/) twice, each light's map
@@ -12,7 +13,9 @@ machine may be shared) and the megabytes written. Then it renders ``--render-fra
 ``--scale`` percent, ``--samples`` samples, the same seed, the scene's view transform, 8-bit PNG) and prints
 their difference in display-referred 8-bit steps (max, mean, 99.9th percentile, share of pixels that differ),
 beside the difference between two seeds of the 1e-3 bake's render (the render's own noise). ``--out`` gets
-the three side by side: 1e-3, automatic, and their difference times 32.
+the three side by side: 1e-3, automatic, and their difference times 32. ``--display-only`` sizes the automatic
+bake as for a render without noise (the scene set to EEVEE while it bakes, whose noise is not credited), so the
+render comparison checks the display-step bound alone.
 
 The targets: the automatic bake of the whole sample (maps and flame) in 20 s or less on 2 cores and 60 MB or
 less for 48 frames, and a render that cannot be told from the 1e-3 bake's (max difference about one step).
@@ -30,7 +33,7 @@ import sys
 import time
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "scripts"))
-from blender_env import BUILD, ROOT, bpy, exit_process, install_extension  # noqa: E402
+from blender_env import BUILD, MODULE, ROOT, bpy, exit_process, install_extension  # noqa: E402
 
 sys.path.insert(0, ROOT)
 import numpy as np  # noqa: E402
@@ -69,8 +72,9 @@ def _timed(call) -> dict:
     return {"wall": time.perf_counter() - w, "cpu": time.process_time() - c, "load": 0.5 * (load + os.getloadavg()[0])}
 
 
-def bake(variant: str, tolerance: float, frames: tuple[int, int]) -> dict:
-    """Bake every LDRM light's map and every flame of a fresh copy of the sample at ``tolerance``."""
+def bake(variant: str, tolerance: float, frames: tuple[int, int], display_only: bool = False) -> dict:
+    """Bake every LDRM light's map and every flame of a fresh copy of the sample at ``tolerance`` (sized as for
+    a noise-free render with ``display_only``)."""
     folder = _open_copy(variant)
     scene = bpy.context.scene
     scene.frame_start, scene.frame_end = frames
@@ -79,8 +83,16 @@ def bake(variant: str, tolerance: float, frames: tuple[int, int]) -> dict:
         obj.data.ldrm.tolerance = tolerance
 
     def maps():
-        if bpy.ops.ldrm.bake(all_lights=True) != {"FINISHED"}:
-            raise SystemExit("the map bake failed")
+        engine = scene.render.engine
+        if display_only:
+            import importlib
+
+            scene.render.engine = importlib.import_module(MODULE + ".compat").EEVEE
+        try:
+            if bpy.ops.ldrm.bake(all_lights=True) != {"FINISHED"}:
+                raise SystemExit("the map bake failed")
+        finally:
+            scene.render.engine = engine
 
     def flames():
         for obj in lights:
@@ -134,7 +146,7 @@ def compare(args) -> None:
           f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}")
     typed = bake("tolerance_1e-3", 1e-3, frames)
     _print_bake(typed)
-    auto = bake("tolerance_auto", 0.0, frames)
+    auto = bake("tolerance_auto", 0.0, frames, args.display_only)
     _print_bake(auto)
     frame = min(max(args.render_frame, frames[0]), frames[1])
     a = render(typed["folder"], frame, args.scale, args.samples, 0, "render.png")
@@ -205,6 +217,8 @@ def main(argv=None) -> int:
     ap.add_argument("--scale", type=int, default=50, help="render resolution percentage")
     ap.add_argument("--samples", type=int, default=16, help="render samples")
     ap.add_argument("--out", default=os.path.join(ROOT, "out", "bench_tolerance.png"))
+    ap.add_argument("--display-only", action="store_true",
+                    help="size the automatic bake as for a noise-free render (the display step alone)")
     ap.add_argument("--noise", action="store_true", help="measure the Cycles noise constants instead")
     args = ap.parse_args(argv)
     install_extension()

@@ -18,8 +18,9 @@ lookup's display error to it over the sampled directions (<= 1: nothing shows).
 Model, stated:
 
 - Luminance stands for the colour (a lookup error changes the heat, so the hue barely moves).
-- The light's level is not known exactly (albedo, other lights): :meth:`Sight.levels` checks LEVEL_STOPS stops
-  either side of it and keeps the worst, and without an estimate a sweep around mid-grey.
+- The lit surfaces span a range of levels (distance, incidence), and albedo and other lights are not known:
+  :meth:`Sight.levels` checks every whole stop from LEVEL_STOPS under the dimmest lit surface to LEVEL_STOPS
+  over the brightest and keeps the worst, and without an estimate a sweep around mid-grey.
 - Other lights on the same surface are ignored: a light's error relative to its own light is at least its
   error relative to the surface's.
 
@@ -31,6 +32,7 @@ fitted to the campfire sample (``sample_blends/campfire.blend``) and are re-meas
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import numpy as np
@@ -51,10 +53,12 @@ CYCLES_DENOISED_NOISE = 0.049
 #: Noise is credited up to this relative level: a smooth map error larger than a tenth of the light would show
 #: as a pattern through any grain (the eye averages grain over an area, not a pattern).
 MAX_NOISE = 0.1
-#: The light's estimated level is checked this many stops either side (albedo and other lights are not known).
+#: The lit surfaces' levels are checked this many stops beyond either end (albedo and other lights are not known).
 LEVEL_STOPS = 2
 #: Scene-linear mid-grey, the centre of the sweep when the level is unknown.
 MID_GREY = 0.18
+#: Directions :meth:`Sight.excess` checks first (those whose error could show most).
+_FIRST = 1024
 
 
 def srgb_encode(linear: ArrayLike) -> NDArray[np.float64]:
@@ -111,6 +115,13 @@ class ViewCurve:
         inside = np.interp(np.log(np.maximum(x, lin[0])), np.log(lin), disp)
         return np.where(x < lin[0], disp[0] * x / lin[0], inside)
 
+    @functools.cached_property
+    def max_log_slope(self) -> float:
+        """The steepest dD / d(ln L) anywhere on the curve (it is linear in ln L between samples, and D itself
+        below the first sample)."""
+        lin, disp = np.log(np.asarray(self.linear)), np.asarray(self.display)
+        return float(max(disp[0], (np.diff(disp) / np.diff(lin)).max()))
+
     def log_slope(self, linear: float) -> float:
         """dD / d(ln L) at ``linear``: the display change per relative change of light (0.1 stop either side)."""
         x = validate.finite("light level", linear, 0.0, lo_open=True)
@@ -154,8 +165,9 @@ def render_noise(renderer: str, samples: int, denoise: bool = False,
 @dataclasses.dataclass(frozen=True)
 class Sight:
     """What the picture can show of one light's map: the view ``curve`` (exposure included), the scene-linear
-    ``level`` of a lit surface under the light's mean radiance (None: unknown), the render's relative pixel
-    ``noise``, the output's ``bits`` and ``about``, a dict saying how each was found (for the manifest).
+    ``level`` of a typical lit surface under the light's mean radiance (None: unknown) and ``span``, the levels
+    of the dimmest and brightest lit surfaces (None: ``level`` alone), the render's relative pixel ``noise``,
+    the output's ``bits`` and ``about``, a dict saying how each was found (for the manifest).
 
     >>> import numpy as np
     >>> sight = Sight(ViewCurve.standard(), level=0.18)
@@ -167,6 +179,7 @@ class Sight:
 
     curve: ViewCurve
     level: float | None = None
+    span: tuple[float, float] | None = None
     noise: float = 0.0
     bits: int = 8
     about: dict = dataclasses.field(default_factory=dict, compare=False)
@@ -174,6 +187,13 @@ class Sight:
     def __post_init__(self):
         if self.level is not None:
             object.__setattr__(self, "level", validate.finite("light level", self.level, 0.0, 1e6, lo_open=True))
+        if self.span is not None:
+            if self.level is None or len(self.span) != 2:
+                raise ParameterError("a span of levels needs a level, and is (dimmest, brightest)")
+            lo, hi = (validate.finite("light level", v, 0.0, 1e6, lo_open=True) for v in self.span)
+            if not lo <= self.level <= hi:
+                raise ParameterError(f"the level {self.level:g} must lie within its span {lo:g}-{hi:g}")
+            object.__setattr__(self, "span", (lo, hi))
         object.__setattr__(self, "noise", validate.finite("render noise", self.noise, 0.0, MAX_NOISE))
         object.__setattr__(self, "bits", validate.integer("display bits", self.bits, 1, 16))
 
@@ -183,11 +203,15 @@ class Sight:
         return 0.5 / (2 ** self.bits - 1)
 
     def levels(self) -> NDArray[np.float64]:
-        """The levels checked: LEVEL_STOPS stops either side of ``level`` in whole stops, or without one, 8 stops
-        under to 4 over mid-grey."""
+        """The levels checked, in whole stops from ``level``: from LEVEL_STOPS under the span's dimmest to
+        LEVEL_STOPS over its brightest (at most 24 stops either side), or without a level 8 stops under to 4
+        over mid-grey."""
         if self.level is None:
             return MID_GREY * 2.0 ** np.arange(-8, 5)
-        return self.level * 2.0 ** np.arange(-LEVEL_STOPS, LEVEL_STOPS + 1)
+        lo, hi = self.span or (self.level, self.level)
+        under = min(24, math.ceil(math.log2(self.level / lo) - 1e-9) + LEVEL_STOPS)
+        over = min(24, math.ceil(math.log2(hi / self.level) - 1e-9) + LEVEL_STOPS)
+        return self.level * 2.0 ** np.arange(-under, over + 1)
 
     def excess(self, ref: ArrayLike, look: ArrayLike) -> tuple[float, dict]:
         """Largest ratio of the display error to what may show, over directions and :meth:`levels`.
@@ -205,6 +229,18 @@ class Sight:
         best = (0.0, {"level": None, "display_error_steps": 0.0, "bound": "display step"})
         if not mean > 0.0:
             return best
+        # No direction's ratio can exceed max_log_slope |ln(look / ref)| / half_step at any level: check the
+        # directions in the order of that bound, the first _FIRST of them, then all if any other could be worse.
+        tiny = 1e-30 * mean
+        bound = self.curve.max_log_slope * np.abs(np.log(np.maximum(look, tiny) / np.maximum(ref, tiny)))
+        bound /= self.half_step
+        order = np.argsort(-bound, kind="stable")
+        best = self._excess(ref[order[:_FIRST]], look[order[:_FIRST]], mean, best)
+        if ref.size > _FIRST and bound[order[_FIRST]] > best[0]:
+            best = self._excess(ref[order[_FIRST:]], look[order[_FIRST:]], mean, best)
+        return best
+
+    def _excess(self, ref: NDArray, look: NDArray, mean: float, best: tuple[float, dict]) -> tuple[float, dict]:
         step = 2.0 * self.half_step
         for level in self.levels():
             g = level / mean
@@ -224,6 +260,7 @@ class Sight:
         """The model's inputs, for the manifest."""
         out = {"view": self.curve.name, "bits": self.bits, "half_step": round(self.half_step, 8),
                "level": None if self.level is None else round(self.level, 6),
+               "span": None if self.span is None else [round(v, 6) for v in self.span],
                "levels_checked": [round(float(v), 6) for v in self.levels()], "noise": round(self.noise, 6)}
         out.update(self.about)
         return out

@@ -5,8 +5,8 @@ sprite is.
 Rays from the scene camera through a coarse grid of pixels find the surfaces the camera sees; those the light
 reaches (a ray back to the light is not blocked) are the lit surfaces. A pixel's footprint there, divided by the
 distance to the light, is the angle that pixel covers seen from the light; a cube texel finer than the smallest
-such angle cannot change any pixel. The same points give the light's typical level on the lit surfaces (a
-diffuse surface of albedo ALBEDO under the light's mean power). The scene's view transform (with its look,
+such angle cannot change any pixel. The same points give the levels of the lit surfaces (a diffuse surface of
+albedo ALBEDO under the light's mean power: median, dimmest and brightest). The scene's view transform (with its look,
 exposure and gamma) is measured once through Blender's own colour management, and its render engine and samples
 give the render's noise. The engine's ``autosize.choose_size`` takes it from here.
 
@@ -97,17 +97,18 @@ def pixel_angle(scene, light_obj, grid=GRID) -> float | None:
     return min(a for a, _ in points) if points else None
 
 
-def light_level(light_obj, points) -> float | None:
-    """Scene-linear level of a typical lit surface under the light's mean radiance: a diffuse surface of albedo
-    ALBEDO at the median irradiance factor of ``points`` (:func:`lit_points`), before the scene's exposure.
-    None without points."""
-    if not points:
-        return None
+def light_levels(light_obj, points) -> tuple[float, float, float] | None:
+    """Scene-linear levels of the lit surfaces under the light's mean radiance, before the scene's exposure:
+    (median, dimmest, brightest) over ``points`` (:func:`lit_points`) of a diffuse surface of albedo ALBEDO.
+    None without points or power."""
     la = light_obj.data
     power = la.energy * la.ldrm.strength * float(np.dot(tuple(la.color), LUMINANCE_REC709))
     power *= 2.0 ** getattr(la, "exposure", 0.0)  # Light.exposure (Blender 4.5 and later)
-    level = ALBEDO * power * POINT_RADIANCE * statistics.median(f for _, f in points)
-    return level if level > 0.0 else None
+    factors = [f for _, f in points or () if f > 0.0]
+    if not factors or not power > 0.0:
+        return None
+    k = ALBEDO * power * POINT_RADIANCE
+    return k * statistics.median(factors), k * min(factors), k * max(factors)
 
 
 _VIEW_PROPS = ("view_transform", "look", "exposure", "gamma", "use_white_balance", "white_balance_temperature",
@@ -184,19 +185,23 @@ def render_key(scene) -> dict:
 
 
 def scene_sight(scene, light_obj, points) -> Sight:
-    """What the picture can show of ``light_obj``'s map: the scene's view transform, the light's level on the
+    """What the picture can show of ``light_obj``'s map: the scene's view transform, the light's levels on the
     lit ``points`` (:func:`lit_points`) and the render's noise."""
     rk = render_key(scene)
     noise, noise_from = render_noise(rk["renderer"], max(1, rk["samples"]), rk["denoise"], rk["adaptive_threshold"])
-    level = light_level(light_obj, points)
+    levels = light_levels(light_obj, points)
+    level, span = (None, None) if levels is None else (levels[0], levels[1:])
     if level is not None:
-        level_from = f"median of {len(points)} lit points the camera sees, albedo {ALBEDO:g}"
+        level_from = (f"{len(points)} lit points the camera sees, albedo {ALBEDO:g}: median {level:.3g}, "
+                      f"{span[0]:.3g}-{span[1]:.3g}")
     elif points is None:
         level_from = "no perspective camera: levels swept around mid-grey"
-    else:
+    elif not points:
         level_from = "the camera sees nothing the light reaches: levels swept around mid-grey"
+    else:
+        level_from = "the light has no power: levels swept around mid-grey"
     about = {"noise_from": noise_from, "level_from": level_from, "inputs": {**view_key(scene), **rk}}
-    return Sight(view_curve(scene), level=level, noise=noise, about=about)
+    return Sight(view_curve(scene), level=level, span=span, noise=noise, about=about)
 
 
 def resolve_params(obj, scene):

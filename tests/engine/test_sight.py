@@ -78,6 +78,23 @@ def test_a_bad_sight_is_refused():
             Sight(curve, **kw)
     with pytest.raises(ParameterError, match="same non-empty shape"):
         Sight(curve).excess(np.ones(3), np.ones(4))
+    for level, span in ((None, (0.1, 0.2)), (0.3, (0.1, 0.2)), (0.15, (0.0, 0.2)), (0.15, (0.1,))):
+        with pytest.raises(ParameterError):
+            Sight(curve, level=level, span=span)
+
+
+def test_the_levels_checked_cover_the_lit_surfaces():
+    """Whole stops from the typical level, LEVEL_STOPS beyond the dimmest and brightest lit surface; a wider
+    span never shows less."""
+    curve = ViewCurve.standard()
+    lv = Sight(curve, level=1.0, span=(0.3, 5.0)).levels()
+    assert np.log2(lv) == pytest.approx(np.arange(-2 - LEVEL_STOPS, 3 + LEVEL_STOPS + 1))
+    assert lv.min() <= 0.3 / 2 ** LEVEL_STOPS and lv.max() >= 5.0 * 2 ** LEVEL_STOPS
+    assert len(Sight(curve, level=1e-3, span=(1e-12, 1e5)).levels()) == 49      # 24 stops either side at most
+    ref = np.linspace(0.9, 1.1, 500)
+    look = ref * (1 + 0.01 * np.sin(np.arange(500)))
+    assert Sight(curve, level=64.0).excess(ref, look)[0] == 0.0                  # clipped white shows nothing
+    assert Sight(curve, level=64.0, span=(0.05, 64.0)).excess(ref, look)[0] > 1.0   # the dim lit surfaces do
 
 
 def test_excess_measures_display_steps():
@@ -154,3 +171,22 @@ def test_the_scene_cap_still_applies_with_sight(chosen):
     capped, reasons = choose_size(LdrmParams(), pixel_angle=0.05, sight=sight)
     assert capped == SIZE_STEP * math.ceil((math.pi / 2) / 0.05 / SIZE_STEP) < size
     assert reasons["limited_by"] == "scene" and "would allow" in reasons["summary"]
+
+
+def test_excess_finds_the_worst_direction_among_many():
+    """The ratio is the worst over every direction and level, as a direct evaluation of all of them gives (the
+    search checks the directions whose error could show most first)."""
+    rng = np.random.default_rng(7)
+    ref = rng.lognormal(0.0, 1.0, 20000)
+    look = ref * (1 + rng.normal(0.0, 1e-3, ref.size)) + rng.normal(0.0, 1e-4, ref.size)
+    look[123] = ref[123] * 0.9     # one dim direction far off: the worst at a dim level
+    for sight in (Sight(ViewCurve.standard(), level=0.18, span=(0.01, 3.0), noise=0.02), Sight(ViewCurve.standard())):
+        mean, half = ref.mean(), sight.half_step
+        brute = 0.0
+        for lv in sight.levels():
+            g = lv / mean
+            d = sight.curve(g * ref)
+            allowed = np.maximum(half, np.abs(sight.curve(g * ref * (1 + sight.noise)) - d))
+            brute = max(brute, float((np.abs(sight.curve(g * look) - d) / allowed).max()))
+        assert sight.excess(ref, look)[0] == pytest.approx(brute, rel=1e-12)
+        assert sight.excess(ref, ref)[0] == 0.0
