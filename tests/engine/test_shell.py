@@ -180,7 +180,32 @@ def test_dot_side_opens_the_cell_so_that_eevee_passes_tau(k):
         dot_side(tau, 0.0)
 
 
-def test_halftone_exponent_follows_the_measured_table():
+def _response_table():
+    """The halftone response measured in EEVEE (docs/design.md#halftone-response): {(radius m, steps): passed at
+    x = 0.5, 0.75, 0.9}, for the one-ray rows."""
+    import os
+    import re
+
+    doc = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "docs",
+                       "design.md")
+    text = open(doc, encoding="utf-8").read().split("### Halftone response", 1)[1].split("###", 1)[0]
+    rows = {}
+    for m in re.finditer(r"^\| (\d+) cm, (\d+)(?: \([^)]*\))? \| [^|]* \| ([\d.]+) \| ([\d.]+) \| ([\d.]+) \|", text, re.M):
+        rows[int(m.group(1)) / 100.0, int(m.group(2))] = tuple(float(m.group(k)) for k in (3, 4, 5))
+    return rows
+
+
+def test_halftone_exponent_is_fitted_to_the_documented_response():
+    """Each exponent is k = mean(log(passed) / log(x)) at x = 0.5, 0.75, 0.9 of its measured row (within the
+    fit's rounding): the table and the constant cannot drift apart."""
+    rows = _response_table()
+    assert len(rows) >= 8, f"the response table in docs/design.md was not found: {rows}"
+    for (radius, steps), passed in rows.items():
+        k = float(np.mean(np.log(passed) / np.log([0.5, 0.75, 0.9])))
+        assert halftone_exponent(radius, steps) == pytest.approx(k, abs=0.02), (radius, steps)
+
+
+def test_halftone_exponent_interpolates_the_table():
     for row, ks in HALFTONE_EXPONENT.items():
         assert len(ks) == len(HALFTONE_RADII)
         for r, k in zip(HALFTONE_RADII, ks):
