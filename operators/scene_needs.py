@@ -35,8 +35,8 @@ from .flame_properties import flame_params
 from .properties import ldrm_params
 
 GRID = (32, 18)
-#: Albedo assumed for the lit surfaces in the estimate of the light's level (each level is checked two stops
-#: either side, see ldrm_addon.sight.LEVEL_STOPS).
+#: Albedo assumed for the lit surfaces in the estimate of the light's levels (the levels checked reach two
+#: stops beyond the dimmest and brightest, see ldrm_addon.sight.LEVEL_STOPS).
 ALBEDO = 0.5
 #: A point light of power P lights a diffuse surface of albedo a, at distance d and incidence theta, to
 #: a P cos(theta) / (4 pi^2 d^2): measured 2.527 for 100 W at 1 m on white (formula 2.533), Cycles 4.5 and 5.2.
