@@ -164,7 +164,7 @@ def sight_changes(baked: dict | None, scene) -> list[str]:
 
 
 def tolerance_text(auto: dict) -> str:
-    """The tolerance a map was baked to and why, in words ("" without Auto Size)."""
+    """The tolerance a map was baked to and why, in a few words for a panel line ("" without Auto Size)."""
     if not auto or "tolerance" not in auto:
         return ""
     sight = auto.get("sight")
@@ -172,29 +172,10 @@ def tolerance_text(auto: dict) -> str:
         how = "typed" if auto.get("tolerance_from") == "typed" else "default"
         return f"Tolerance {auto['tolerance']:g} ({how})"
     if sight.get("worst", {}).get("bound") == "render noise":
-        why = f"under the render's noise: {sight.get('noise_from', '')}"
+        why = f"under the render's noise ({100 * float(sight.get('noise', 0.0)):.2g}%)"
     else:
-        why = f"under half an {sight.get('bits', 8)}-bit step through {sight.get('view', '')}"
-    return f"Tolerance {auto['tolerance']:.2g} of the range, automatic: {why}"
-
-
-def flame_status(light, scene) -> dict | None:
-    """The same for the light's flame bake (``size`` is (width, height) in pixels); None without one."""
-    read = _read_bake(flame_folder, light)
-    if read is None:
-        return None
-    manifest, nbytes, mtime, baked = read
-    # Auto Size bakes a rescaled flame: compare the settings with the design it was rescaled from.
-    auto = manifest.get("auto_size") or {}
-    now = _now(lambda la, _scene: flame_params(la), light, scene)
-    changed = changed_parameters(now, auto.get("design_parameters", baked))
-    if bool(auto) != light.ldrm_flame.auto_size:
-        changed.append("auto_size")
-    if manifest.get("file_pattern", "").endswith(".png") != (light.ldrm_flame.file_format != "exr"):
-        changed.append("file_format")
-    out = _summary(manifest, nbytes, mtime, changed, scene)
-    out["size"] = (int(baked.get("width", 0)), int(baked.get("height", 0)))
-    return out
+        why = f"under half an {sight.get('bits', 8)}-bit step ({sight.get('view', '')})"
+    return f"Tolerance {auto['tolerance']:.2g}, automatic: {why}"
 
 
 def _megabytes(n: int) -> str:

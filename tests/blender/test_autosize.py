@@ -43,7 +43,8 @@ def test_auto_size_is_the_default_and_recorded(ldrm, tmp_path):
     assert "pixel_angle_deg" in a and obj.data.ldrm.auto_size_info == a["summary"]
     status = ldrm.operators.status
     st = status.ldrm_status(obj.data, bpy.context.scene)
-    assert not st["outdated"] and st["tolerance"].startswith(f"Tolerance {a['tolerance']:.2g} of the range, automatic")
+    why = "the render's noise (10%)" if s["worst"]["bound"] == "render noise" else "half an 8-bit step (Standard)"
+    assert not st["outdated"] and st["tolerance"] == f"Tolerance {a['tolerance']:.2g}, automatic: under {why}"
 
 
 def test_a_scene_that_shows_less_gets_a_smaller_map(ldrm, tmp_path):
