@@ -91,8 +91,11 @@ def test_opening_an_up_to_date_file_changes_nothing(ldrm, tmp_path):
     path = tmp_path / "saved.blend"
     bh.save_blend(path)
     bpy.ops.wm.open_mainfile(filepath=str(path))
+    bpy.context.evaluated_depsgraph_get().update()
+    # the 4.5 bpy module marks any file it opens modified (a file without LDRM too); 5.x does not
+    opened_dirty = bpy.data.is_dirty
     assert watch.update_scene(bpy.context.scene) == []
-    assert not bpy.data.is_dirty
+    assert bpy.data.is_dirty == opened_dirty
     bpy.data.lights["Torch"].energy *= 2.0
     done = watch.update_scene(bpy.context.scene)
     assert ("Torch", "refit") in done
