@@ -451,7 +451,10 @@ class LbmSolver:
         # and undershoot. Clipping T to [0, 1] before it is used (buoyancy, equilibrium) removes the dark
         # rings and negative buoyancy this would give; it changes the heat only where T left [0, 1].
         np.clip(traw, np.float32(0.0), np.float32(1.0), out=temp)
-        np.matmul(self._mp, h, out=x[:8])
+        # The three small-matrix products are einsum's own loops, not BLAS: OpenBLAS threads a 9 x N product, and
+        # on a busy machine its threads wait for cores (14 ms a product instead of 0.2 ms at N = 20000, measured);
+        # einsum runs in this thread and sums in the same order on every machine.
+        np.einsum("ij,jn->in", self._mp, h, out=x[:8])
         e_r, eps_r, qx_r, qy_r, jx, jy, pxx_r, pxy_r, fy, damp = x
         mul(temp, np.float32(self.buoyancy), out=fy)            # Boussinesq F_y = g beta T
         if self.body_force:
@@ -493,10 +496,10 @@ class LbmSolver:
         else:
             pxx_r *= self._s0
             pxy_r *= self._s0
-        np.matmul(self._g[:, :self._rows], x[:self._rows], out=post)
+        np.einsum("ij,jn->in", self._g[:, :self._rows], x[:self._rows], out=post)
         for i, (src, dst) in enumerate(self._stream9):          # collide + stream in one pass
             add(h[i, src], post[i, src], out=hn[i, dst])
-        np.matmul(self._cg, y, out=postg)
+        np.einsum("ij,jn->in", self._cg, y, out=postg)
         for i, (src, dst) in enumerate(self._stream5):
             np.copyto(yn[i, dst], postg[i, src])
         self._boundaries(self._grid(hn), self._grid(yn[:5]))
