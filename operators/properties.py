@@ -59,7 +59,7 @@ class LdrmLightSettings(bpy.types.PropertyGroup):
                         "typed Tolerance), capped where the camera could not see finer detail on the lit "
                         "surfaces (decided at bake time, from the camera, view transform and render samples)"),
         "tolerance": FloatProperty(
-            name="Tolerance", default=0.0, min=0.0, max=0.1, soft_min=0.0, soft_max=1e-2, precision=5,
+            name="Tolerance (0: Automatic)", default=0.0, min=0.0, max=0.1, soft_min=0.0, soft_max=1e-2, precision=5,
             step=0.01, description="Largest allowed difference between the baked map and the exact flicker "
                                    "pattern, as a fraction of its brightness range (Auto Size). Zero for "
                                    "automatic: what the render can show, half an 8-bit step through the "
