@@ -178,6 +178,25 @@ def tolerance_text(auto: dict) -> str:
     return f"Tolerance {auto['tolerance']:.2g}, automatic: {why}"
 
 
+def flame_status(light, scene) -> dict | None:
+    """The same for the light's flame bake (``size`` is (width, height) in pixels); None without one."""
+    read = _read_bake(flame_folder, light)
+    if read is None:
+        return None
+    manifest, nbytes, mtime, baked = read
+    # Auto Size bakes a rescaled flame: compare the settings with the design it was rescaled from.
+    auto = manifest.get("auto_size") or {}
+    now = _now(lambda la, _scene: flame_params(la), light, scene)
+    changed = changed_parameters(now, auto.get("design_parameters", baked))
+    if bool(auto) != light.ldrm_flame.auto_size:
+        changed.append("auto_size")
+    if manifest.get("file_pattern", "").endswith(".png") != (light.ldrm_flame.file_format != "exr"):
+        changed.append("file_format")
+    out = _summary(manifest, nbytes, mtime, changed, scene)
+    out["size"] = (int(baked.get("width", 0)), int(baked.get("height", 0)))
+    return out
+
+
 def _megabytes(n: int) -> str:
     return f"{n / 2 ** 20:.1f} MB" if n >= 2 ** 20 else f"{n / 1024:.0f} KB"
 
