@@ -99,3 +99,26 @@ def test_opening_an_up_to_date_file_changes_nothing(ldrm, tmp_path):
     bpy.data.lights["Torch"].energy *= 2.0
     done = watch.update_scene(bpy.context.scene)
     assert ("Torch", "refit") in done
+
+
+def test_the_helpers_hide_themselves_from_cycles_with_auto_run_off(ldrm, tmp_path):
+    """The helpers' engine driver has no Python expression, so it still works in a file opened with auto-run
+    (Python scripts) off: hidden from Cycles' renders, shown in EEVEE's."""
+    scene, obj = _baked_light(tmp_path, frames=(1, 1))
+    assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
+    path = tmp_path / "no_scripts.blend"
+    bh.save_blend(path)
+    prefs = bpy.context.preferences.filepaths
+    before = prefs.use_scripts_auto_execute
+    try:
+        prefs.use_scripts_auto_execute = False
+        bpy.ops.wm.open_mainfile(filepath=str(path))
+        scene = bpy.context.scene
+        helpers = [o for o in scene.objects if "ldrm_eevee_shell" in o]
+        assert len(helpers) == 2
+        for engine, hidden in (("CYCLES", True), (ldrm.compat.EEVEE, False), ("CYCLES", True)):
+            scene.render.engine = engine
+            bpy.context.evaluated_depsgraph_get().update()
+            assert all(o.hide_render == hidden for o in helpers), engine
+    finally:
+        prefs.use_scripts_auto_execute = before
