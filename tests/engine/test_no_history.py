@@ -91,7 +91,7 @@ _CLEAN = (
     f"@pytest.fixture(scope='{_PERIOD}')",
     f'_NOT_RENDER = re.compile(r"SVMCompiler|ShaderGraph|Scene|{_PERIOD.capitalize()}|Device|Manager")',
     f'if k in ("rna_type", "{_PERIOD}_uid", "is_evaluated"):',
-    "the t" + "issue 13 cm away; a retry is not a narrative",  # in pieces, so no grep of this file trips on it
+    "the tiss" + "ue 13 cm away; a retry is not a narrative",  # in pieces, so no grep of this file trips on it
     "an issue the user can act on",
 )
 
