@@ -28,9 +28,10 @@ from .blackbody import LUMINANCE_REC709
 from .cubemap import FACE_BASIS, FACE_NAMES, CubeLayout
 from .errors import ParameterError
 
-__all__ = ["HALFTONE_EXPONENT", "HALFTONE_MAX_CELLS", "HALFTONE_MIN_BLUR", "HALFTONE_MIN_EXPONENT", "HALFTONE_RADII",
+__all__ = ["HALFTONE_EXPONENT", "HALFTONE_MAX_CELLS", "HALFTONE_VIEWPORT_CELLS", "LEVEL_BOTH", "LEVEL_RENDER",
+           "LEVEL_VIEWPORT", "HALFTONE_MIN_BLUR", "HALFTONE_MIN_EXPONENT", "HALFTONE_RADII",
            "REACH_BLOCKS", "REACH_FLOOR", "REACH_LEAK", "TWIN_TEXEL_PIXELS", "ShellLevels",
-           "cell_reach", "dot_side", "film_pixel_radius", "halftone_cells", "halftone_cell_count",
+           "cell_reach", "dot_side", "film_pixel_radius", "halftone_cells", "halftone_cell_count", "halftone_levels",
            "halftone_exponent", "near_exponent", "reach_blocks", "reach_gain", "reference_reach", "shell_levels",
            "shell_mesh", "transmission", "twin_resolution_limit", "uses_halftone"]
 
@@ -52,6 +53,11 @@ TWIN_TEXEL_PIXELS = 2.0
 # shell spans about radius / half-size (0.2 at the usual 5 radii, 6 cells of a 64-cell face).
 HALFTONE_MIN_BLUR = 0.1   # radius / half-size below this (hard or nearly hard lights): the transparent shell
 HALFTONE_MAX_CELLS = 64   # cells per face edge at most (the penumbra spans 6+ of them at radius / half 0.2)
+# The viewport's halftone: a coarser set of cells in the same mesh, like a modifier's viewport level. Playback
+# costs about the number of cells (Blender 5.2, 2 cores: 4.1 ms a light a frame at 64, 1.1 ms at 32), and the
+# viewport's shadow keeps the light's mean and pattern with a coarser mottle (3 cells a penumbra at 5 radii).
+HALFTONE_VIEWPORT_CELLS = 32
+LEVEL_BOTH, LEVEL_RENDER, LEVEL_VIEWPORT = 0, 1, 2  # a cell's face attribute ``ldrm_level``: where it is drawn
 # Below this exponent (HALFTONE_EXPONENT) EEVEE's response is no power law any more (it passes nearly everything
 # above x = 0.75) and no opening matches it: on the wall the mean comes out 0.78 / 0.38 of Cycles' at 10 / 15 cm
 # and 16 steps, against 0.99-1.02 wherever k >= 0.82. Such lights keep the transparent shell.
@@ -152,8 +158,13 @@ def reach_blocks(centres: ArrayLike, blocks: int = REACH_BLOCKS) -> tuple[NDArra
     snapped = (np.floor((np.clip(c, -1.0, 1.0 - 1e-12) + 1.0) * 0.5 * blocks) + 0.5) * 2.0 / blocks - 1.0
     rows = np.arange(len(c))
     snapped[rows, axis] = np.sign(c[rows, axis])
-    dirs, index = np.unique(snapped, axis=0, return_inverse=True)
-    return dirs, index.reshape(-1).astype(np.int64)
+    # each coordinate is -1, +1 or a block centre: an integer code 0 .. 2 blocks that sorts as the value does, so
+    # one integer a block sorts as its row would (a row-wise np.unique sorts 24,576 cells 100x slower)
+    m = 2 * int(blocks) + 1
+    code = np.rint((snapped + 1.0) * blocks).astype(np.int64)
+    key = (code[:, 0] * m + code[:, 1]) * m + code[:, 2]
+    _, first, index = np.unique(key, return_index=True, return_inverse=True)
+    return snapped[first], index.reshape(-1).astype(np.int64)
 
 
 def cell_reach(hits: ArrayLike, half: float) -> NDArray[np.float64]:
@@ -217,6 +228,28 @@ def uses_halftone(radius: float, half: float, steps: int = 6) -> bool:
 def halftone_cell_count(layout: CubeLayout) -> int:
     """Cells along a face edge: one per map texel, at most ``HALFTONE_MAX_CELLS``."""
     return int(min(layout.size, HALFTONE_MAX_CELLS))
+
+
+def halftone_levels(layout: CubeLayout, seed: int = 0) -> tuple[NDArray[np.float64], NDArray[np.int64],
+                                                                 NDArray[np.float64], NDArray[np.float64],
+                                                                 NDArray[np.int8]]:
+    """The halftone shell's cells for renders and for the viewport in one mesh: :func:`halftone_cells` of
+    ``halftone_cell_count`` cells a face edge, then, where that is finer than ``HALFTONE_VIEWPORT_CELLS``, those
+    coarser cells. Returns vertices, quads, UVs and pivots as :func:`halftone_cells` does and each cell's level:
+    ``LEVEL_BOTH`` (one set serves both), ``LEVEL_RENDER`` or ``LEVEL_VIEWPORT``.
+
+    >>> [np.bincount(halftone_levels(CubeLayout(n, 1))[4], minlength=3).tolist() for n in (16, 64)]
+    [[1536, 0, 0], [0, 24576, 6144]]
+    """
+    fine = halftone_cell_count(layout)
+    coarse = min(fine, HALFTONE_VIEWPORT_CELLS)
+    v, q, uv, pivot = halftone_cells(layout, fine, seed)
+    if coarse == fine:
+        return v, q, uv, pivot, np.full(len(q), LEVEL_BOTH, dtype=np.int8)
+    cv, cq, cuv, cpivot = halftone_cells(layout, coarse, seed + 1)
+    level = np.r_[np.full(len(q), LEVEL_RENDER, dtype=np.int8), np.full(len(cq), LEVEL_VIEWPORT, dtype=np.int8)]
+    return (np.concatenate([v, cv]), np.concatenate([q, cq + len(v)]), np.concatenate([uv, cuv]),
+            np.concatenate([pivot, cpivot]), level)
 
 
 def halftone_exponent(radius: float, steps: int) -> float:

@@ -1,7 +1,8 @@
 """The "LDRM Halftone Shell" geometry node groups: the soft light's EEVEE shell sized from the map, every frame.
 
-The shell mesh (``ldrm_addon.shell.halftone_cells``) is a cube of separate cell quads, each with its atlas UV
-(face attribute ``ldrm_uv``) and a pivot (``ldrm_pivot``). Per frame this group reads the map file that the light
+The shell mesh (``ldrm_addon.shell.halftone_levels``) is a cube of separate cell quads, each with its atlas UV
+(face attribute ``ldrm_uv``), a pivot (``ldrm_pivot``) and where it is drawn (``ldrm_level``: renders, the
+viewport's coarser set, or both). Per frame this group reads the map file that the light
 tree plays on that frame (the same image, and the same frame mapping as ``projection.configure_projection``),
 takes each cell's transmission ``tau = Y / peak`` and scales the cell about its pivot to the side
 ``sqrt(1 - tau ** ((1 + near) / k))`` (``ldrm_addon.shell.dot_side``: EEVEE's filtered soft shadow passes about
@@ -21,7 +22,7 @@ from ..ldrm_addon.blackbody import LUMINANCE_REC709
 from .projection import ProjectionLayout
 
 GROUP = "LDRM Halftone Shell"
-UV_ATTR, PIVOT_ATTR, NEAR_ATTR = "ldrm_uv", "ldrm_pivot", "ldrm_near"
+UV_ATTR, PIVOT_ATTR, NEAR_ATTR, LEVEL_ATTR = "ldrm_uv", "ldrm_pivot", "ldrm_near", "ldrm_level"
 OWNER_KEY = "ldrm_light"
 N_OPEN = "LDRM Open"        # the Power node opening tau to tau ** ((1 + near) / k)
 N_EXPONENT = "LDRM Exponent"  # the Multiply Add node giving that exponent, (1 + near) / k, per cell
@@ -120,7 +121,17 @@ def configure_halftone(tree: bpy.types.NodeTree, image: bpy.types.Image, layout:
         scale.inputs["Scale Mode"].default_value = "Uniform"
     else:
         scale.scale_mode = "UNIFORM"
-    links.new(gin.outputs["Geometry"], scale.inputs["Geometry"])
+    # the cells of this evaluation: ldrm_level (ldrm_addon.shell.halftone_levels) 0 everywhere, 1 in renders,
+    # 2 in the viewport (a mesh without the attribute reads 0: every cell everywhere)
+    level = new("GeometryNodeInputNamedAttribute", data_type="INT")
+    level.inputs["Name"].default_value = LEVEL_ATTR
+    wanted = math("ADD", new("GeometryNodeIsViewport").outputs[0], 1.0)  # 1 render, 2 viewport
+    here = math("COMPARE", level.outputs["Attribute"], wanted, 0.0)
+    both = math("COMPARE", level.outputs["Attribute"], 0.0, 0.0)
+    keep = new("GeometryNodeSeparateGeometry", domain="FACE")
+    links.new(gin.outputs["Geometry"], keep.inputs["Geometry"])
+    links.new(math("MAXIMUM", here, both), keep.inputs["Selection"])
+    links.new(keep.outputs["Selection"], scale.inputs["Geometry"])
     links.new(side, scale.inputs["Scale"])
     links.new(pivot.outputs["Attribute"], scale.inputs["Center"])
     gout = new("NodeGroupOutput")

@@ -35,7 +35,7 @@ from ..ldrm_addon.cluster import energy_and_colour
 from ..ldrm_addon.cubemap import CubeLayout
 from ..ldrm_addon.errors import BakeIOError
 from ..ldrm_addon.imageio import read_image
-from ..ldrm_addon.shell import (ShellLevels, cell_reach, halftone_cell_count, halftone_cells, halftone_exponent,
+from ..ldrm_addon.shell import (ShellLevels, cell_reach, halftone_exponent, halftone_levels,
                                 near_exponent, reach_blocks, reference_reach, shell_levels, shell_mesh,
                                 uses_halftone)
 from ..node_groups import halftone, projection
@@ -61,13 +61,14 @@ def kind_changed(light, scene) -> bool:
     """True when ``light``'s shell is of the other kind than its radius, its *Halftone Shell* setting and the
     scene's shadow step count now ask for (``uses_halftone``; Paper Settings changes the step count), or is a
     halftone from before the near-wall correction (no ``ldrm_near``) or from another version of it
-    (``NEAR_VERSION``): the shell must be rebuilt."""
+    (``NEAR_VERSION``), or without its viewport cells (no ``ldrm_level``): the shell must be rebuilt."""
     helpers = EeveeHelpers(light).shell_objects()
     twins = [o.data for o in helpers if o.type == "LIGHT"]
     if not twins:
         return False
     if any(o.type == "MESH" and o.data.get(KIND_KEY) == "halftone" and (
-            halftone.NEAR_ATTR not in o.data.attributes or o.data.get(NEAR_KEY) != NEAR_VERSION) for o in helpers):
+            halftone.NEAR_ATTR not in o.data.attributes or o.data.get(NEAR_KEY) != NEAR_VERSION
+            or halftone.LEVEL_ATTR not in o.data.attributes) for o in helpers):
         return True
     # a shell built before the halftone existed has no half-size on its twin: it gets the kind it asks for now
     half = float(twins[0][HALF_KEY]) if HALF_KEY in twins[0] else half_size(light, scene, light_users(light))
@@ -119,7 +120,7 @@ def _shell_mesh_data(light, layout: CubeLayout, half: float, halftone_shell: boo
     name = f"LDRM Shell {light.name}"
     me = bpy.data.meshes.new(name)
     if halftone_shell:  # separate cell quads with their atlas UV and pivot (node_groups/halftone.py sizes them)
-        v, q, uv, pivot = halftone_cells(layout, halftone_cell_count(layout))
+        v, q, uv, pivot, level = halftone_levels(layout)
         me.vertices.add(len(v))
         me.vertices.foreach_set("co", (v * half).astype(np.float32).ravel())
         me.loops.add(q.size)
@@ -130,6 +131,7 @@ def _shell_mesh_data(light, layout: CubeLayout, half: float, halftone_shell: boo
         for attr, values in ((halftone.UV_ATTR, np.c_[uv, np.zeros(len(uv))]), (halftone.PIVOT_ATTR, pivot * half)):
             a = me.attributes.new(attr, "FLOAT_VECTOR", "FACE")
             a.data.foreach_set("vector", values.astype(np.float32).ravel())
+        me.attributes.new(halftone.LEVEL_ATTR, "INT", "FACE").data.foreach_set("value", level.astype(np.int32))
         me[KIND_KEY] = "halftone"
     else:
         v, f, uv = shell_mesh(layout)

@@ -56,6 +56,8 @@ def resolution_limit(scene, users, frames: int = 3) -> float:
     dirs = [mathutils.Vector(d) for d in fibonacci_directions(n)]
     skip = own_parts(users)
     sample = sorted({int(round(f)) for f in np.linspace(scene.frame_start, scene.frame_end, max(1, frames))})
+    if still(scene):  # every frame sees the same: the current one stands for them (no frame change, which
+        sample = [scene.frame_current]  # would evaluate the whole scene, every halftone included)
     current = scene.frame_current
     depth, dist, limits = [], [], []
     try:
@@ -98,6 +100,51 @@ def resolution_limit(scene, users, frames: int = 3) -> float:
     return float(min(min(found), LIMIT_MAX)) if found else 0.0
 
 
+# An object keyed only in place, by at most this much (m; a torch's dancing shadows: under 1 cm over 24 frames),
+# counts as still for the shadow detail: that follows a ratio of distances, so 2 cm changes it by under 7 % at
+# the 30 cm a soft light's shell keeps from a wall, while EEVEE's shadow levels are a factor 2 apart.
+STILL_TRAVEL = 0.02
+_TRAVEL_PATHS = ("location", "delta_location")
+
+
+def _travel(idblock) -> float:
+    """How far ``idblock``'s F-curves move it over the whole range (the largest span of a channel's keys and
+    handles, which bound a Bezier curve); inf when they set anything but its place, or a driver does."""
+    ad = idblock.animation_data
+    if ad is None:
+        return 0.0
+    if any(d.data_path in _OBJECT_PATHS for d in ad.drivers):
+        return float("inf")
+    cb = compat.channelbag(idblock, create=False)
+    span = 0.0
+    for fc in (cb.fcurves if cb is not None else []):
+        if fc.data_path not in _TRAVEL_PATHS:
+            return float("inf")
+        n = len(fc.keyframe_points)
+        if n:
+            ys = np.empty(2 * n, dtype=np.float64)
+            for attr in ("co", "handle_left", "handle_right"):
+                fc.keyframe_points.foreach_get(attr, ys)
+                span = max(span, float(np.ptp(ys[1::2])))
+    return span
+
+
+def still(scene) -> bool:
+    """True when what the view depends on stays put over the frame range: no object of ``scene`` is constrained
+    or animated beyond ``STILL_TRAVEL`` of keyed travel (what is parented to a light does not count: rays step
+    past it), the camera's lens is not animated and no marker switches the camera."""
+    if any(m.camera is not None for m in scene.timeline_markers):
+        return False
+    cam = scene.camera
+    if cam is not None and cam.type == "CAMERA" and animated_channels(cam.data)[1]:
+        return False
+    parts = set()  # what rays from the lights step past: their helpers and parts (a flame turned to the camera)
+    for o in scene.objects:
+        if o.type == "LIGHT":
+            parts.update(o.children_recursive)
+    return not any(len(o.constraints) or _travel(o) > STILL_TRAVEL for o in scene.objects if o not in parts)
+
+
 _OBJECT_PATHS = ("location", "rotation_mode", "rotation_euler", "rotation_quaternion", "rotation_axis_angle",
                  "scale", "delta_location", "delta_rotation_euler", "delta_rotation_quaternion", "delta_scale")
 _CAMERA_PATHS = ("type", "lens", "ortho_scale", "sensor_width", "sensor_height", "sensor_fit", "shift_x", "shift_y",
@@ -135,10 +182,11 @@ def animated_channels(idblock) -> tuple[set, list]:
     return {(fc.data_path, fc.array_index) for fc in curves + drivers}, keys
 
 
-def _state(idblock, paths) -> list:
-    """``idblock``'s values at ``paths`` that no F-curve or driver sets, and its animation's keys: what it is over
-    the whole range, whatever the current frame (an animated value changes from frame to frame)."""
-    moved, keys = animated_channels(idblock)
+def _state(idblock, paths, animation=None) -> list:
+    """``idblock``'s values at ``paths`` that no F-curve or driver sets, and its animation's keys
+    (``animation``: its :func:`animated_channels`, if already read): what it is over the whole range, whatever
+    the current frame (an animated value changes from frame to frame)."""
+    moved, keys = animation or animated_channels(idblock)
     out = [keys]
     for path in paths:
         v = getattr(idblock, path)
@@ -159,7 +207,8 @@ def place(ob, seen: frozenset = frozenset()) -> list:
     while o is not None:
         chain.append(o)
         o = o.parent
-    if not any(animated_channels(o)[1] or len(o.constraints) for o in chain):
+    animation = [animated_channels(o) for o in chain]
+    if not any(a[1] or len(o.constraints) for o, a in zip(chain, animation)):
         return [round(v, 4) for row in ob.matrix_world for v in row]
     seen = seen | {o.name for o in chain}
 
@@ -169,15 +218,16 @@ def place(ob, seen: frozenset = frozenset()) -> list:
             return None
         return [t.name, getattr(c, "subtarget", ""), None if t.name in seen else place(t, seen)]
 
-    return [[o.name, _state(o, _OBJECT_PATHS), [round(v, 4) for row in o.matrix_parent_inverse for v in row],
-             [(c.type, c.name, target(c), round(c.influence, 4)) for c in o.constraints]] for o in chain]
+    return [[o.name, _state(o, _OBJECT_PATHS, a), [round(v, 4) for row in o.matrix_parent_inverse for v in row],
+             [(c.type, c.name, target(c), round(c.influence, 4)) for c in o.constraints]]
+            for o, a in zip(chain, animation)]
 
 
 def view_key(scene, users) -> str:
     """What :func:`resolution_limit` depends on, as text: the camera, the render resolution and range, and
     where the light's users are (and the scene's shadow step count, which the halftone's exponent follows);
     frame-independent, so that a moving camera or light does not look changed on every frame (animated objects
-    by their animation, :func:`_place`)."""
+    by their animation, :func:`place`)."""
     r, cam = scene.render, scene.camera
     parts = [r.resolution_x, r.resolution_y, r.resolution_percentage, r.pixel_aspect_x, r.pixel_aspect_y,
              scene.frame_start, scene.frame_end, scene.eevee.shadow_step_count]

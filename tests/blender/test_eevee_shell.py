@@ -42,6 +42,16 @@ def _managed(obj):
     return {o.get("ldrm_eevee_shell"): o for o in obj.children if "ldrm_eevee_shell" in o}
 
 
+def _in_viewport(me):
+    """Which of the halftone mesh ``me``'s cells the viewport draws (ldrm_addon.shell.halftone_levels), in the
+    order its evaluated mesh keeps them."""
+    from ldrm_addon.shell import LEVEL_RENDER
+
+    level = np.empty(len(me.polygons), dtype=np.int32)
+    me.attributes["ldrm_level"].data.foreach_get("value", level)
+    return level != LEVEL_RENDER
+
+
 def test_shell_is_the_default_and_is_made_and_removed_exactly(ldrm, tmp_path):
     scene, obj = _baked_light(tmp_path, frames=(1, 3))
     other = bh.add_point_light(name="White", energy=50.0, location=(1.0, 0.0, 1.0))
@@ -349,6 +359,42 @@ def test_twin_shadow_detail_follows_the_camera_and_resolution(ldrm, tmp_path):
     assert not twin.use_absolute_resolution and twin.shadow_maximum_resolution == pytest.approx(0.001)
 
 
+def test_the_shadow_detail_samples_the_range_only_when_something_travels(ldrm, tmp_path):
+    """A still scene (a torch's dancing shadows move it well under STILL_TRAVEL) is measured on the current
+    frame, with no frame change (which would evaluate every halftone); a light that travels is measured over
+    three frames of the range and gets the finest detail of them."""
+    view = ldrm.operators.eevee_view
+    scene, obj = _room(tmp_path)
+    scene.render.resolution_x = scene.render.resolution_y = 480  # fine pixels: the limit stays under its cap
+    scene.frame_start, scene.frame_end = 1, 24
+    obj.data.ldrm.jitter_amplitude = 0.01
+    assert bpy.ops.ldrm.bake() == {"FINISHED"}
+    assert ldrm.compat.find_fcurve(obj, "delta_location", 0) is not None  # the dancing shadows are keys
+    changes = []
+
+    def count(*_args):
+        changes.append(1)
+
+    bpy.app.handlers.frame_change_pre.append(count)
+    try:
+        assert view.still(scene)
+        still_limit = view.resolution_limit(scene, [obj])
+        assert changes == [] and still_limit > 0.0
+        obj.keyframe_insert("location", frame=1)
+        obj.location.y += 1.5  # away from the camera by the last frame
+        obj.keyframe_insert("location", frame=24)
+        scene.frame_set(1)
+        changes.clear()
+        assert not view.still(scene)
+        moving_limit = view.resolution_limit(scene, [obj])
+        assert len(changes) >= 3 and scene.frame_current == 1
+        # farther from what the camera sees nearest by the end: finer detail there
+        print(f"shadow detail: still {still_limit:.5f}, the light travelling {moving_limit:.5f}")
+        assert moving_limit < 0.8 * still_limit
+    finally:
+        bpy.app.handlers.frame_change_pre.remove(count)
+
+
 def test_eevee_follows_what_the_artist_changes_by_the_next_render(ldrm, tmp_path):
     """No Update button (operators/eevee_watch.py): before a render without a window, whatever went stale is
     brought back: the view's shadow detail, the energy (a re-fit), the radius (the shell's size follows it) and a
@@ -606,6 +652,8 @@ def test_cells_towards_a_near_wall_open_less_and_follow_the_light(ldrm, tmp_path
     assert half == pytest.approx(0.9 * 0.3 / 3 ** 0.5, rel=0.02)  # clipped by the wall
     me = shell.data
     n = len(me.polygons)
+    shown = _in_viewport(me)
+    assert 0 < shown.sum() < n  # a 40-texel map: 40 cells a face edge in renders, 32 in the viewport
     centres = np.empty(3 * n, dtype=np.float32)
     me.polygons.foreach_get("center", centres)
     centres = centres.reshape(n, 3) / half
@@ -635,7 +683,8 @@ def test_cells_towards_a_near_wall_open_less_and_follow_the_light(ldrm, tmp_path
     ev = shell.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
     area = np.empty(len(ev.polygons))
     ev.polygons.foreach_get("area", area)
-    np.testing.assert_allclose(area / full, 1.0 - np.clip(tau_c, 0, 1) ** ((1.0 + near) / k), atol=2e-4)
+    np.testing.assert_allclose(area / full[shown], 1.0 - np.clip(tau_c, 0, 1)[shown] ** ((1.0 + near[shown]) / k),
+                               atol=2e-4)
     # the light moves to the room's middle: by the next render's check its cells see no near wall
     obj.location = (0.0, 0.0, 1.5)
     bpy.context.view_layer.update()
@@ -661,7 +710,18 @@ def test_a_wall_near_a_soft_light_is_lit_as_in_cycles(ldrm, tmp_path):
     attr = shell.data.attributes["ldrm_near"]
     attr.data.foreach_set("value", np.zeros(len(attr.data), dtype=np.float32))
     shell.data.update()
-    level_raw = _near_level(bh.luminance(bh.render(tmp_path / "e_raw.exr")) / plain_e, reach, sees)
+    raw = bh.luminance(bh.render(tmp_path / "e_raw.exr"))
+    level_raw = _near_level(raw / plain_e, reach, sees)
     print(f"near-wall level: Cycles {level_c:.3f}, EEVEE {level_e:.3f}, EEVEE uncorrected {level_raw:.3f}")
     assert level_e == pytest.approx(level_c, abs=NEAR_WALL_TOL)
     assert level_raw - level_c > NEAR_WALL_TOL  # what the correction is for
+    # a render draws the render cells only, never the viewport's coarser ones: a huge near correction closes a
+    # set of cells for good (tau ** 1e4 = 0: each cell's square fills it)
+    shown = _in_viewport(shell.data)
+    for closed, name in ((~shown, "e_render_closed.exr"), (shown, "e_viewport_closed.exr")):
+        attr.data.foreach_set("value", np.where(closed, 1e4, 0.0).astype(np.float32))
+        shell.data.update()
+        lit = bh.luminance(bh.render(tmp_path / name))[sees].mean() / raw[sees].mean()
+        print(f"{name}: wall at {lit:.4f} of the open shell's")
+        # closed render cells: the light is shut in; closed viewport cells: the render is the open shell's
+        assert lit == (pytest.approx(0.0, abs=0.02) if closed is not shown else pytest.approx(1.0, abs=0.01))
