@@ -48,7 +48,8 @@ Variants (``--variant``) change the shell at run time, without touching the add-
     filter=F                 the twin's shadow_filter_radius (the light's own, 1.0)
     texel=P                  render pixels a twin shadow texel may cover (ldrm_addon.shell.TWIN_TEXEL_PIXELS, 2)
     res_scale=S              scene.eevee.shadow_resolution_scale (1.0; every light)
-    rays=N, steps=N          scene.eevee.shadow_ray_count (1), shadow_step_count (6) (every light)
+    rays=N, steps=N          scene.eevee.shadow_ray_count (1; the set-up raises it to 4 for a halftone),
+                             shadow_step_count (6) (every light)
     jitter=0|1, overblur=P   the twin's use_shadow_jitter and shadow_jitter_overblur (%)
     halftone=0|1             the light's Halftone Shell setting (0: the transparent shell)
     twin_radius=R            the twin's radius (m) with the halftone shell, for a hard light: the light and its
@@ -265,7 +266,13 @@ def shell_summary(obj):
     helpers = ext("operators.eevee_helpers").EeveeHelpers(obj.data)
     twin = helpers.twins()[0]
     me = helpers.shell_meshes()[0]
-    cells = round((len(me.polygons) / 6) ** 0.5)
+    level = me.attributes.get("ldrm_level")  # the render's cells, not the viewport's coarser ones
+    drawn = len(me.polygons)
+    if level is not None:
+        values = np.empty(drawn, dtype=np.int32)
+        level.data.foreach_get("value", values)
+        drawn = int((values != ext("ldrm_addon.shell").LEVEL_VIEWPORT).sum())
+    cells = round((drawn / 6) ** 0.5)
     return (f"{twin.get('ldrm_shell_kind')} shell, half {float(twin.get('ldrm_shell_half', 0)) * 100:.1f} cm, "
             f"{cells} cells/edge, twin radius {twin.shadow_soft_size * 100:.1f} cm, filter "
             f"{twin.shadow_filter_radius:g}, jitter {int(twin.use_shadow_jitter)}, limit "
@@ -393,6 +400,8 @@ def run_variant(scene, obj, post, ref, label, light, radius, opts, args, tmp, pl
         post.hide_render = True  # the shell is sized for the bare room
         bh.select_only(obj)
         assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
+        if "rays" in opts:  # the set-up raises a halftone scene's rays (ldrm_addon.shell.HALFTONE_SHADOW_RAYS)
+            scene.eevee.shadow_ray_count = opts["rays"]
         summary = shell_summary(obj)
         cm = wall_cm_per_pixel(args.res)
         rows, images = [], []

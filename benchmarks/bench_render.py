@@ -250,6 +250,7 @@ def section_cost(args, tmp):
         if "eevee" in args.engines:
             scene.render.engine = EEVEE[0]
             scene.eevee.taa_render_samples = args.eevee_samples
+            scene.eevee.shadow_ray_count = args.shadow_rays
             enames = ["plain", "shell"] + [f"spots {c}" for c in spot_counts]
             eev[n] = paired_ratios(scene, vs, enames, max(2, args.rounds - 1))
             print(f"  {n} light(s): EEVEE plain {eev[n]['plain_s']:.2f} s CPU", flush=True)
@@ -259,6 +260,7 @@ def section_cost(args, tmp):
         _table(cyc, counts)
     if eev:
         print(f"\nEEVEE render CPU time / plain point lights ({RES[0]} x {RES[1]}, {args.eevee_samples} samples, "
+              f"{args.shadow_rays} shadow ray(s), "
               f"light radius {r} m); 'shell' = the default shadow shell, 'spots N' = a cluster of N spots")
         _table(eev, counts)
     return cyc or None, eev or None
@@ -513,6 +515,8 @@ def main(argv=None):
     ap.add_argument("--eevee-samples", type=int, default=16, help="EEVEE render samples of the cost section")
     ap.add_argument("--spots", default="", help="spot-cluster sizes of the cost section, e.g. 128 (default "
                                                   "64,128,256; 128 with --quick)")
+    ap.add_argument("--shadow-rays", type=int, default=1, choices=range(1, 5), metavar="1-4",
+                    help="scene.eevee.shadow_ray_count of the cost section's EEVEE renders (every variant)")
     ap.add_argument("--res", default="160x120", help="render resolution of the cost section, WxH (the EEVEE "
                                                       "twin's shadow detail follows it)")
     args = ap.parse_args(argv)

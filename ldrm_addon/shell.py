@@ -28,7 +28,7 @@ from .blackbody import LUMINANCE_REC709
 from .cubemap import FACE_BASIS, FACE_NAMES, CubeLayout
 from .errors import ParameterError
 
-__all__ = ["HALFTONE_EXPONENT", "HALFTONE_MAX_CELLS", "HALFTONE_VIEWPORT_CELLS", "LEVEL_BOTH", "LEVEL_RENDER",
+__all__ = ["HALFTONE_EXPONENT", "HALFTONE_MAX_CELLS", "HALFTONE_SHADOW_RAYS", "HALFTONE_VIEWPORT_CELLS", "LEVEL_BOTH", "LEVEL_RENDER",
            "LEVEL_VIEWPORT", "HALFTONE_MIN_BLUR", "HALFTONE_MIN_EXPONENT", "HALFTONE_RADII",
            "REACH_BLOCKS", "REACH_FLOOR", "REACH_LEAK", "TWIN_TEXEL_PIXELS", "ShellLevels",
            "cell_reach", "dot_side", "film_pixel_radius", "halftone_cells", "halftone_cell_count", "halftone_levels",
@@ -58,6 +58,12 @@ HALFTONE_MAX_CELLS = 64   # cells per face edge at most (the penumbra spans 6+ o
 # viewport's shadow keeps the light's mean and pattern with a coarser mottle (3 cells a penumbra at 5 radii).
 HALFTONE_VIEWPORT_CELLS = 32
 LEVEL_BOTH, LEVEL_RENDER, LEVEL_VIEWPORT = 0, 1, 2  # a cell's face attribute ``ldrm_level``: where it is drawn
+# EEVEE's shadow rays a pixel (scene.eevee.shadow_ray_count, 1-4) under a halftone: its grain is each sample's
+# soft-shadow rays through the cells, so 4 rays halve it (the residual against a 5 x 5 mean 0.116 / 0.082 / 0.060
+# -> 0.062 / 0.045 / 0.034, unblurred wall correlation with Cycles 0.78 / 0.87 / 0.92 -> 0.91 / 0.95 / 0.96 at 8 /
+# 16 / 32 samples); the cells' response is the same (docs/design.md#halftone-response).
+# Measured: docs/design.md#halftone-grain; re-measure: benchmarks/bench_eevee_look.py --variant rays=1
+HALFTONE_SHADOW_RAYS = 4
 # Below this exponent (HALFTONE_EXPONENT) EEVEE's response is no power law any more (it passes nearly everything
 # above x = 0.75) and no opening matches it: on the wall the mean comes out 0.78 / 0.38 of Cycles' at 10 / 15 cm
 # and 16 steps, against 0.99-1.02 wherever k >= 0.82. Such lights keep the transparent shell.

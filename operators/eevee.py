@@ -24,10 +24,11 @@ from bpy.props import BoolProperty
 from .. import compat
 from ..ldrm_addon.cubemap import CubeLayout
 from ..ldrm_addon.errors import LdrmError, ParameterError
+from ..ldrm_addon.shell import HALFTONE_SHADOW_RAYS
 from ..node_groups import projection
 from . import eevee_shell, eevee_spots
 from .common import LdrmLightsPoll, active_point_light, is_point_light, ldrm_light_objects, light_users
-from .eevee_helpers import FACTORS, EeveeHelpers
+from .eevee_helpers import FACTORS, KIND_KEY, EeveeHelpers
 from .eevee_links import relink_shadows
 
 __all__ = ["FACTORS", "disable", "enable", "frame_files", "is_stale", "method_of", "refresh", "shadow_pool_warning"]
@@ -94,11 +95,19 @@ def enable(obj, scene, count: int | None = None, progress=None) -> dict:
         info = eevee_shell.build(light, scene, coll, users, frames, power * levels.colour * levels.peak, layout,
                                  levels)
         relink_shadows(eevee=scene.render.engine == compat.EEVEE)
+        # the halftone's grain halves with 4 rays (ldrm_addon.shell), raised once a scene: a count the artist
+        # sets after that is theirs
+        if info["halftone"] and RAYS_KEY not in scene and scene.eevee.shadow_ray_count < HALFTONE_SHADOW_RAYS:
+            scene[RAYS_KEY] = scene.eevee.shadow_ray_count  # what removal gives back
+            scene.eevee.shadow_ray_count = HALFTONE_SHADOW_RAYS
+            info["shadow_rays"] = HALFTONE_SHADOW_RAYS
     else:
         info = eevee_spots.build(light, scene, coll, users, frames, power, cluster, weights)
     helpers.made()  # an unticked LDRM light keeps its helpers hidden
     return info
 
+
+RAYS_KEY = "ldrm_shadow_rays_before"  # on the scene: its shadow ray count before a halftone raised it
 
 # EEVEE's shadow pool holds 4 pages per MB (measured: 2048 pages at the default 512 MB); a shadowed spot takes about
 # one page and more when it is close to the camera (2048 spots needed 2236 pages and overflowed).
@@ -127,6 +136,22 @@ def disable(light) -> bool:
     if had_shell:
         relink_shadows(eevee=False)  # enable() or the upkeep links again for EEVEE
     return done
+
+
+def restore_shadow_rays(scene) -> bool:
+    """Give ``scene`` back the EEVEE shadow ray count it had before a halftone raised it, once no light of the
+    scene has a halftone any more and the count is still the raised one; True if it did."""
+    if RAYS_KEY not in scene:
+        return False
+    lights = {o.data for o in scene.objects if o.type == "LIGHT" and o.data is not None}
+    if any(t.get(KIND_KEY) == "halftone" for la in lights for t in EeveeHelpers(la).twins()):
+        return False
+    before = int(scene[RAYS_KEY])
+    del scene[RAYS_KEY]
+    if scene.eevee.shadow_ray_count != HALFTONE_SHADOW_RAYS:
+        return False  # the artist set it since: theirs
+    scene.eevee.shadow_ray_count = before
+    return True
 
 
 def is_stale(light) -> bool:
@@ -188,7 +213,9 @@ class LDRM_OT_eevee_enable(LdrmLightsPoll, bpy.types.Operator):
         self.report({"INFO"}, "; ".join(
             (f"{n}: shadow shell" if i["method"] == "shell" else
              f"{n}: {i['spots']} spots ({i['shadowed']} with a shadow map)") +
-            f" x {i['objects']} object(s), {i['frames']} frame(s)" for n, i in infos))
+            f" x {i['objects']} object(s), {i['frames']} frame(s)" for n, i in infos) + (
+            f"; the scene's EEVEE shadow rays raised to {HALFTONE_SHADOW_RAYS} for the halftone's grain (Render "
+            f"Properties > Shadows)" if any("shadow_rays" in i for _, i in infos) else ""))
         warning = shadow_pool_warning(scene)
         if warning:
             self.report({"WARNING"}, warning)
@@ -223,7 +250,9 @@ class LDRM_OT_eevee_disable(bpy.types.Operator):
             self.report({"ERROR"}, "select a point light, or tick All LDRM Lights to remove every light's helpers")
             return {"CANCELLED"}
         n = sum(disable(la) for la in lights)
-        self.report({"INFO"}, f"removed the EEVEE helpers of {n} light(s)" if n else "no EEVEE helpers to remove")
+        rays = " and gave the scene back its EEVEE shadow rays" if restore_shadow_rays(context.scene) else ""
+        self.report({"INFO"}, f"removed the EEVEE helpers of {n} light(s){rays}" if n else
+                    "no EEVEE helpers to remove")
         return {"FINISHED"}
 
 

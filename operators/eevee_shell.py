@@ -286,7 +286,8 @@ def build(light, scene, coll, users: list, frames: list[int], rgb: np.ndarray, l
             render_only_in_eevee(o)
         if group is not None:
             s.modifiers.new(MODIFIER, "NODES").node_group = group
-    return {"method": "shell", "spots": 0, "objects": len(users), "frames": len(frames), "shadowed": 1}
+    return {"method": "shell", "spots": 0, "objects": len(users), "frames": len(frames), "shadowed": 1,
+            "halftone": soft}
 
 
 def refresh_view(light, scene) -> bool:

@@ -170,14 +170,23 @@ def test_a_soft_light_gets_a_halftone_shell_sized_by_each_frames_map(ldrm, tmp_p
     from ldrm_addon.imageio import read_image
     from ldrm_addon.shell import halftone_exponent, transmission
 
+    from ldrm_addon.shell import HALFTONE_SHADOW_RAYS
+
     scene, obj = _baked_light(tmp_path, frames=(1, 3))
     obj.data.shadow_soft_size = 0.06
     before = _counts() | {"meshes": len(bpy.data.meshes)}
     bh.select_only(obj)
+    scene.eevee.shadow_ray_count = 1
     assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
     parts = _managed(obj)
     twin, shell = parts["twin"], parts["shell"]
     assert twin.data.get("ldrm_shell_kind") == "halftone"
+    assert scene.eevee.shadow_ray_count == HALFTONE_SHADOW_RAYS  # the halftone's grain: the scene's rays raised
+    scene.eevee.shadow_ray_count = 2  # the artist's own count since: kept by every later set-up
+    assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
+    assert scene.eevee.shadow_ray_count == 2
+    scene.eevee.shadow_ray_count = HALFTONE_SHADOW_RAYS
+    twin, shell = _managed(obj)["twin"], _managed(obj)["shell"]  # made again
     assert not twin.data.use_shadow_jitter  # an opaque caster under filtered soft shadows: drawn once a frame
     assert not shell.data.materials[0].use_transparent_shadow
     assert [m.type for m in shell.modifiers] == ["NODES"]
@@ -231,6 +240,7 @@ def test_a_soft_light_gets_a_halftone_shell_sized_by_each_frames_map(ldrm, tmp_p
     assert halftone_exponent(0.06, 16) != pytest.approx(halftone_exponent(0.06, 6))
     assert bpy.ops.ldrm.eevee_disable() == {"FINISHED"}
     assert _counts() | {"meshes": len(bpy.data.meshes)} == before
+    assert scene.eevee.shadow_ray_count == 1  # no halftone left: the scene's own ray count back
 
 
 def test_the_shell_kind_follows_the_scenes_shadow_step_count(ldrm, tmp_path):
