@@ -110,6 +110,12 @@ def render_settings(scene, res=(480, 270), samples=48):
     scene.render.fps = 24
     scene.frame_start, scene.frame_end = 1, 48
     scene.render.image_settings.file_format = "PNG"
+    # EEVEE (an artist may switch): screen-space ray tracing with fast GI, so the bounce light that Cycles' diffuse
+    # bounces give shows there too (without it the candle's body, lit only by bounces, renders black)
+    scene.eevee.use_raytracing = True
+    scene.eevee.ray_tracing_method = "SCREEN"
+    scene.eevee.use_fast_gi = True
+    scene.eevee.fast_gi_method = "GLOBAL_ILLUMINATION"
     scene.view_settings.view_transform = "AgX"
     scene.view_settings.exposure = 0.0
     scene.world = bpy.data.worlds.new("Night")
