@@ -22,7 +22,7 @@ import numpy as np
 
 from .. import compat
 from ..node_groups import halftone
-from .common import drop_empty_helpers_collection, light_users, link_helper_collection, remove_unused
+from .common import drop_empty_helpers_collection, light_users, place_helper_collection, remove_unused
 
 # ----- custom properties on the helpers (objects and their data) -------------------------------------------------
 SHELL_TAG = "ldrm_eevee_shell"      # twin and shell objects and their data: "twin" or "shell"
@@ -173,10 +173,16 @@ class EeveeHelpers:
                                         la.ldrm.eevee_collection == coll for la in bpy.data.lights)
 
     def in_scene(self, scene) -> bool:
-        """The helper collection is part of ``scene`` (a pasted or appended light brings its collection along,
-        linked nowhere)."""
+        """The helpers are part of ``scene``: their collection is, or (a torch in collections of its own, see
+        ``common.follow_user_collections``) their objects are. A pasted or appended light brings its collection
+        along, linked nowhere."""
         coll = self.collection
-        return coll is not None and any(c == coll for c in scene.collection.children_recursive)
+        if coll is None:
+            return False
+        if any(c == coll for c in scene.collection.children_recursive):
+            return True
+        first = next(iter(coll.objects), None)
+        return first is not None and scene.objects.get(first.name) == first
 
     def built_method(self) -> str | None:
         """"SHELL", "SPOTS", or None when nothing is built."""
@@ -238,7 +244,7 @@ class EeveeHelpers:
         if coll is None or self.shares_collection():
             coll = bpy.data.collections.new(f"LDRM EEVEE {light.name}")
             s.eevee_collection = coll
-        link_helper_collection(scene, coll)
+        place_helper_collection(scene, coll, self.users())
         return coll
 
     def made(self) -> None:

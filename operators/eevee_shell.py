@@ -39,7 +39,7 @@ from ..ldrm_addon.shell import (ShellLevels, cell_reach, halftone_exponent, half
                                 near_exponent, reach_blocks, reference_reach, shell_levels, shell_mesh,
                                 uses_halftone)
 from ..node_groups import halftone, projection
-from .common import light_users
+from .common import follow_user_collections, light_users
 from .eevee_helpers import (HALF_KEY, KIND_KEY, LIMIT_KEY, NEAR_KEY, NEAR_PLACE, SHELL_TAG, VIEW_KEY,
                             EeveeHelpers, key_power, render_only_in_eevee, silence_node_tree, sync_twin)
 from .eevee_rays import first_surface, nearest_surface, own_parts
@@ -277,6 +277,7 @@ def build(light, scene, coll, users: list, frames: list[int], rgb: np.ndarray, l
             o[SHELL_TAG] = kind
             coll.objects.link(o)
             o.parent = parent
+            follow_user_collections(o, parent, coll)  # a collection instance of the torch brings it
             o.hide_select = True
         # the shell is there for shadows only: no camera, reflection or refraction ray sees it
         s.visible_camera = s.visible_diffuse = s.visible_glossy = False

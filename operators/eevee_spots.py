@@ -17,7 +17,7 @@ from ..ldrm_addon.cluster import ClusterFit, SpotCluster, energy_and_colour, fib
 from ..ldrm_addon.cubemap import CubeLayout
 from ..ldrm_addon.errors import BakeIOError
 from ..ldrm_addon.imageio import read_image
-from .common import light_users
+from .common import follow_user_collections, light_users
 from .eevee_helpers import (NEEDS_SHADOW, SHELL_TAG, SPOT_TAG, EeveeHelpers, key_power, render_only_in_eevee,
                             silence_node_tree)
 
@@ -157,6 +157,7 @@ def build(light, scene, coll, users: list, frames: list[int], power, cluster: Sp
             o[SPOT_TAG] = k
             coll.objects.link(o)
             o.parent = parent
+            follow_user_collections(o, parent, coll)  # a collection instance of the torch brings it
             o.rotation_mode = "QUATERNION"
             o.rotation_quaternion = down.rotation_difference(mathutils.Vector(cluster.directions[k]))
             o.hide_select = True

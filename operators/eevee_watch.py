@@ -10,6 +10,8 @@ the light stands. :func:`update_scene` finds what changed and does the least tha
   copied setting (the shell's size follows the radius): a re-fit (``eevee.refresh``, what *Set Up EEVEE* does);
 * another copied setting (``EeveeHelpers.settings_changed``): the spots and twins copy it again;
 * the view (``eevee_shell.view_changed``): the twins get the new view's shadow detail (``refresh_view``);
+* the collections that hold a light object (:func:`follow_collections`, in the interface only after a
+  collection changed): its helpers and flame planes stand in the same ones, so a collection instance brings them;
 * the render engine: in EEVEE the artist's other lights ignore the shells (``eevee_links.relink_shadows``: a fill
   light or the sun would cast a shell's shadow), links removed again for other engines (Cycles pays for any
   blocker set). The helpers themselves render only in EEVEE by construction
@@ -40,13 +42,16 @@ from bpy.app.handlers import persistent
 from .. import compat
 from ..ldrm_addon.errors import LdrmError
 from . import eevee, eevee_shell
-from .common import light_users, link_helper_collection
-from .eevee_helpers import EeveeHelpers
+from .common import (follow_user_collections, in_master, light_users, link_helper_collection,
+                     place_helper_collection)
+from .eevee_helpers import SHELL_TAG, SPOT_TAG, EeveeHelpers
 from .eevee_links import relink_shadows
+from .flame_fan import PLANE_TAG, flames_collection
 
 QUIET_S = 0.3  # seconds without a change before the interface refreshes (one refresh per drag, not per step)
 
 _last_change = 0.0
+_collections_changed = True  # a collection changed since the helpers last followed their torches
 
 
 def needs_refit(light, scene=None) -> bool:
@@ -73,14 +78,37 @@ def needs_refit(light, scene=None) -> bool:
     return scene is not None and eevee_shell.kind_changed(light, scene)
 
 
-def update_scene(scene, refresh: bool = True) -> list[tuple[str, str]]:
+def follow_collections(scene) -> int:
+    """Every helper (EEVEE helpers, flame planes) of the scene's local LDRM lights in the collections that hold
+    its light object, and in no other (``common.follow_user_collections``); returns how many changed."""
+    n = 0
+    flames = flames_collection()
+    lights = []
+    for u in [o for o in scene.objects if o.type == "LIGHT" and o.library is None and o.data is not None]:
+        for h in u.children:
+            if PLANE_TAG in h:
+                n += follow_user_collections(h, u, flames, keep_own=in_master(u))
+            elif SHELL_TAG in h or SPOT_TAG in h:
+                n += follow_user_collections(h, u, EeveeHelpers(u.data).collection)
+        lights.append(u.data)
+    for light in dict.fromkeys(lights):
+        coll = EeveeHelpers(light).collection
+        if coll is not None and light.ldrm.eevee_active:
+            n += place_helper_collection(scene, coll, light_users(light))
+    return n
+
+
+def update_scene(scene, refresh: bool = True, collections: bool = False) -> list[tuple[str, str]]:
     """Bring the EEVEE helpers of every enabled LDRM light in ``scene`` up to date and render them only in EEVEE;
     returns (light name, what was done) for each thing done: "refit", "settings", "view", "shown" (an older
     set-up's collection shown again: :meth:`EeveeHelpers.show_collection`), "shadow links", or "failed: <why>" (a
     light whose map cannot be read keeps its helpers; the others are still updated). Writes nothing that is
     already so, so an up-to-date file stays unmodified. Without ``refresh`` (the preference *Keep EEVEE Up to
-    Date* off) only the helpers' linking follows; nothing is re-made."""
+    Date* off) only the helpers' linking follows; nothing is re-made. With ``collections`` the helpers follow
+    their torch into the collections that hold it (:func:`follow_collections`, "collections")."""
     done = []
+    if collections and follow_collections(scene):
+        done.append(("", "collections"))
     # the lights first: a re-fit replaces helper objects, so scene.objects must not be walked while it runs
     lights = [la for la in dict.fromkeys(o.data for o in scene.objects if o.type == "LIGHT" and o.data is not None)
               if la.type == "POINT"]
@@ -130,10 +158,10 @@ def enabled() -> bool:
     return prefs is None or bool(prefs.keep_eevee_current)
 
 
-def _update_logged(scene, refresh: bool = True) -> bool:
+def _update_logged(scene, refresh: bool = True, collections: bool = True) -> bool:
     """:func:`update_scene`, printing what it did and each failure once (the timer may meet the same missing map
     many times); True if it changed anything."""
-    done = update_scene(scene, refresh)
+    done = update_scene(scene, refresh, collections)
     changed = [(name, what) for name, what in done if not what.startswith("failed")]
     if changed:
         print("LDRM: EEVEE brought up to date: " + ", ".join(f"{name} ({what})" if name else what
@@ -150,10 +178,12 @@ def _tick():
     wait = QUIET_S - (time.monotonic() - _last_change)
     if wait > 0.0:
         return wait
+    global _collections_changed
+    collections, _collections_changed = _collections_changed, False
     wm = bpy.context.window_manager
     for win in (wm.windows if wm is not None else []):
         with bpy.context.temp_override(window=win):  # the window gives the scene and view layer
-            if _update_logged(win.scene, enabled()) and bpy.ops.ed.undo_push.poll():
+            if _update_logged(win.scene, enabled(), collections) and bpy.ops.ed.undo_push.poll():
                 bpy.ops.ed.undo_push(message="LDRM EEVEE upkeep")
     return None
 
@@ -172,7 +202,10 @@ def note_change() -> bool:
 
 @persistent
 def _on_depsgraph_update(scene, depsgraph=None):
+    global _collections_changed
     if not bpy.app.background:  # without a window no timer runs; render_pre does the work there
+        if depsgraph is not None and any(isinstance(u.id, bpy.types.Collection) for u in depsgraph.updates):
+            _collections_changed = True  # an object moved between collections, or a collection changed
         note_change()
 
 

@@ -21,7 +21,7 @@ import numpy as np
 
 from .. import compat
 from ..ldrm_addon.errors import ParameterError
-from .common import link_helper_collection
+from .common import follow_user_collections, in_master, link_helper_collection
 from .flame_material import NODES, SHOWN_KEY, ensure_mesh, set_look
 
 COLLECTION = "LDRM Flames"
@@ -30,8 +30,13 @@ COLLECTION_TAG = "ldrm_flames"
 FACE_CAMERA = "LDRM Face Camera"          # the constraint that turns a camera-facing sprite
 
 
+def flames_collection() -> bpy.types.Collection | None:
+    """The "LDRM Flames" collection, if there is one."""
+    return next((c for c in bpy.data.collections if c.get(COLLECTION_TAG)), None)
+
+
 def _collection(scene) -> bpy.types.Collection:
-    coll = next((c for c in bpy.data.collections if c.get(COLLECTION_TAG)), None)
+    coll = flames_collection()
     if coll is None:
         coll = bpy.data.collections.new(COLLECTION)
         coll[COLLECTION_TAG] = True
@@ -92,6 +97,9 @@ def build_fan(obj, scene=None, planes: int | None = None) -> list:
         if plane.name not in coll.objects:
             coll.objects.link(plane)
         plane.parent = obj
+        # in the torch's collections (a collection instance of it brings the flame); in "LDRM Flames" when the
+        # torch stands in the scene's own collection
+        follow_user_collections(plane, obj, coll, keep_own=in_master(obj))
         plane.matrix_parent_inverse = mathutils.Matrix.Identity(4)
         plane.matrix_basis = inv @ mathutils.Matrix.Rotation(math.pi * k / n, 4, "Z")
         plane.hide_select = True

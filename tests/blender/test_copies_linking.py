@@ -19,6 +19,10 @@ EEVEE_SAMPLES = 2
 # nothing in its place) renders at the other lights' spill only: 0.35 of the plain level was measured.
 LEVEL_TOL = 0.15
 LINKED_DARK = 0.02    # light reaching a wall that the light's receivers leave out, over its unlinked level
+# A collection instance of the torch, SHIFT m along the room, against the torch itself moved there: the same
+# objects in the same places (a twin left behind at the torch's own place differs by about half the picture).
+SHIFT = 1.0
+INSTANCE_TOL = 0.01
 
 
 def _corridor(tmp_path):
@@ -172,3 +176,71 @@ def test_a_linked_torch_renders_as_the_appended_one_in_both_engines(ldrm, tmp_pa
         print(f"{engine}: linked vs appended {diff:.2e}")
         assert diff < 1e-3
     assert bh.rel_diff(px["link", "cycles"], px["none", "cycles"]) < 1e-3  # Cycles sees no helper at all
+
+
+def test_a_collection_instance_of_the_torch_renders_as_the_torch_in_both_engines(ldrm, tmp_path):
+    """The torch's EEVEE helpers and flame plane stand in the collections that hold the torch, so a *Collection
+    Instance* of its collection brings them along, and its collection excluded from the view layer shows them
+    nowhere else: the instance renders as the torch itself, in EEVEE as in Cycles. Moved to another collection,
+    the helpers follow by the next render."""
+    scene = bpy.context.scene
+    scene.frame_start = scene.frame_end = 1
+    bh.add_box_room(half=(2.0, 1.0, 1.0), center=(0.0, 0.0, 1.0))
+    bh.add_camera((0.0, -0.99, 1.0), (math.radians(90), 0.0, 0.0), lens=10.0)
+    torch_coll = bpy.data.collections.new("Torch Asset")
+    scene.collection.children.link(torch_coll)
+    obj = bh.add_point_light(energy=200.0, location=(0.0, 0.6, 1.0), radius=0.06)
+    scene.collection.objects.unlink(obj)
+    torch_coll.objects.link(obj)
+    obj.data.ldrm.size = 16
+    obj.data.ldrm_flame.enabled = True
+    obj.data.ldrm_flame.width, obj.data.ldrm_flame.height = 16, 32
+    # a fixed fan: a camera-facing plane would turn towards the camera from the torch's own place, not the
+    # instance's (Blender evaluates the instanced constraint there)
+    obj.data.ldrm_flame.face_camera = False
+    obj.data.ldrm_flame.planes = 2
+    bh.bake_for_both_engines(obj, tmp_path / "shot.blend")
+    assert bpy.ops.ldrm.bake_flame() == {"FINISHED"}
+    helpers = [o for o in obj.children if "ldrm_eevee_shell" in o or "ldrm_flame_plane" in o]
+    assert len(helpers) == 4  # twin, shell, two flame planes
+    assert all(o.name in torch_coll.objects for o in helpers)
+    assert not ldrm.operators.common.in_master(obj)
+    px = {}
+
+    def render(tag):
+        for engine in ("cycles", "eevee"):
+            if engine == "cycles":
+                bh.cycles(scene, res=RES, samples=8, bounces=0)
+            else:
+                eevee_settings(scene, res=RES, samples=EEVEE_SAMPLES)
+                # EEVEE 4.5 carries its shadow pool over from an earlier render in the process that overflowed
+                # it (another test's): the instance then came out 0.81-0.99 of the torch, and 1.000 alone or with
+                # a pool of another size, which EEVEE allocates anew
+                scene.eevee.shadow_pool_size = "1024"
+            px[tag, engine] = bh.render(tmp_path / f"{tag}_{engine}.exr")
+
+    obj.location.x += SHIFT  # the reference: the torch itself where the instance will put it
+    render("torch")
+    obj.location.x -= SHIFT
+    bpy.context.view_layer.layer_collection.children[torch_coll.name].exclude = True
+    inst = bpy.data.objects.new("Torch Instance", None)
+    inst.instance_type, inst.instance_collection = "COLLECTION", torch_coll
+    inst.location.x = SHIFT
+    scene.collection.objects.link(inst)
+    render("instance")
+    for engine in ("cycles", "eevee"):
+        a, b = px["instance", engine], px["torch", engine]
+        print(f"{engine}: collection instance against the torch: thirds {np.round(_thirds(a) / _thirds(b), 4)}, "
+              f"difference {bh.rel_diff(a, b):.2e}")
+        # the same objects in the same places; only the halftone's near-wall reach was found at the torch's own
+        # place (0.7 m from the side wall there, 1.7 m here: beyond it)
+        assert bh.rel_diff(a, b) < INSTANCE_TOL
+    # the torch moves to another collection: its helpers follow by the next render, and leave the old one
+    inst.instance_collection = None
+    other = bpy.data.collections.new("Torch Asset 2")
+    scene.collection.children.link(other)
+    other.objects.link(obj)
+    torch_coll.objects.unlink(obj)
+    assert ("", "collections") in ldrm.operators.eevee_watch.update_scene(scene, collections=True)
+    assert all(o.name in other.objects and o.name not in torch_coll.objects for o in helpers)
+    assert ldrm.operators.eevee_watch.update_scene(scene, collections=True) == []  # once current, nothing
