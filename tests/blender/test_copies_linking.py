@@ -23,6 +23,8 @@ LINKED_DARK = 0.02    # light reaching a wall that the light's receivers leave o
 # objects in the same places (a twin left behind at the torch's own place differs by about half the picture).
 SHIFT = 1.0
 INSTANCE_TOL = 0.01
+# A pasted torch against its own file, EEVEE, per region at EEVEE_SAMPLES (measured 0.977-1.000).
+PASTE_TOL = 0.05
 
 
 def _corridor(tmp_path):
@@ -244,3 +246,46 @@ def test_a_collection_instance_of_the_torch_renders_as_the_torch_in_both_engines
     assert ("", "collections") in ldrm.operators.eevee_watch.update_scene(scene, collections=True)
     assert all(o.name in other.objects and o.name not in torch_coll.objects for o in helpers)
     assert ldrm.operators.eevee_watch.update_scene(scene, collections=True) == []  # once current, nothing
+
+
+def test_a_torch_copied_and_pasted_into_another_file_renders_there_as_in_its_own(ldrm, tmp_path):
+    """Ctrl+C of the torch's light in its file, Ctrl+V in another shot of the same room: by the next render the
+    pasted light has EEVEE helpers of its own in that file and renders as in its own file, in both engines."""
+
+    def room():
+        scene = bpy.context.scene
+        scene.frame_start = scene.frame_end = 1
+        bh.add_box_room(half=(2.0, 1.0, 1.0), center=(0.0, 0.0, 1.0))
+        bh.add_camera((0.0, -0.99, 1.0), (math.radians(90), 0.0, 0.0), lens=10.0)
+        return scene
+
+    def renders(scene, tag):
+        out = {}
+        bh.cycles(scene, res=RES, samples=8, bounces=0)
+        out["cycles"] = bh.render(tmp_path / f"{tag}_cycles.exr")
+        eevee_settings(scene, res=RES, samples=EEVEE_SAMPLES)
+        out["eevee"] = bh.render(tmp_path / f"{tag}_eevee.exr")
+        return out
+
+    scene = room()
+    obj = bh.add_point_light(energy=200.0, location=(0.5, 0.6, 1.0), radius=0.06)
+    obj.data.ldrm.size = 16
+    bh.bake_for_both_engines(obj, tmp_path / "torch.blend")
+    own = renders(scene, "own")
+    bh.select_only(obj)
+    name = obj.name
+    assert bpy.ops.view3d.copybuffer() == {"FINISHED"}
+    bpy.ops.wm.read_homefile(use_empty=True)
+    shot = room()
+    bh.save_blend(tmp_path / "shot.blend")  # beside the torch's file: its //ldrm/ bake is the same folder
+    assert bpy.ops.view3d.pastebuffer() == {"FINISHED"}
+    pasted = bpy.data.objects[name]
+    there = renders(shot, "pasted")
+    helpers = ldrm.operators.eevee_helpers.EeveeHelpers(pasted.data)
+    assert helpers.in_scene(shot) and len(helpers.shell_objects()) == 2  # one twin, one shell: not doubled
+    assert bh.rel_diff(there["cycles"], own["cycles"]) < 1e-3
+    # EEVEE draws the pasted helpers with another noise pattern (it falls with the samples: the per-pixel
+    # difference is 0.19 at 2 samples, 0.07 at 16, what their square root predicts), at the same level
+    thirds = _thirds(there["eevee"]) / _thirds(own["eevee"])
+    print(f"eevee: pasted into another file against its own file, by thirds: {np.round(thirds, 4)}")
+    assert thirds == pytest.approx(1.0, abs=PASTE_TOL)
