@@ -144,28 +144,34 @@ def follow_user_collections(helper, user, own, keep_own: bool = True) -> bool:
     """Put ``helper`` (an EEVEE helper or flame plane parented to ``user``) in every collection of the file that
     holds ``user``, and in ``own`` (its collection of helpers) where ``keep_own``, and in no other: a
     *Collection Instance* of the torch's collection then brings the torch's helpers along, and nothing else
-    shows them where the torch's collection is excluded. Linked collections are left alone. True if it changed
-    anything."""
+    shows them where the torch's collection is excluded. Linked and overridden collections (a library's, whose
+    content its own file decides) are left alone. True if it changed anything."""
     wanted = {c for c in user.users_collection if not c.is_embedded_data}
     if keep_own and own is not None:
         wanted.add(own)
     changed = False
     for c in wanted:
-        if c.library is None and helper.name not in c.objects:
+        if _editable(c) and helper.name not in c.objects:
             c.objects.link(helper)
             changed = True
     for c in helper.users_collection:
-        if c not in wanted and not c.is_embedded_data and c.library is None:
+        if c not in wanted and not c.is_embedded_data and _editable(c):
             c.objects.unlink(helper)
             changed = True
     return changed
+
+
+def _editable(coll) -> bool:
+    """Objects can be linked into and unlinked from ``coll``: it is neither linked from a library nor a library
+    override."""
+    return coll.library is None and coll.override_library is None
 
 
 def place_helper_collection(scene, coll, users) -> bool:
     """Link ``coll`` (one light's EEVEE helpers) under "LDRM Helpers" when one of ``users`` stands in the scene's
     own collection; else nowhere in ``scene`` (the helpers are in their torch's collections,
     :func:`follow_user_collections`). True if it changed anything."""
-    if coll.library is not None:
+    if not _editable(coll):
         return False
     parent = next((c for c in bpy.data.collections if c.get(HELPERS_TAG)), None)
     if not users or any(in_master(u) for u in users):

@@ -174,15 +174,19 @@ class EeveeHelpers:
 
     def in_scene(self, scene) -> bool:
         """The helpers are part of ``scene``: their collection is, or (a torch in collections of its own, see
-        ``common.follow_user_collections``) their objects are. A pasted or appended light brings its collection
-        along, linked nowhere."""
+        ``common.follow_user_collections``) their objects are, or (a library override of the torch) overrides of
+        them are. A pasted or appended light brings its collection along, linked nowhere."""
         coll = self.collection
         if coll is None:
             return False
         if any(c == coll for c in scene.collection.children_recursive):
             return True
         first = next(iter(coll.objects), None)
-        return first is not None and scene.objects.get(first.name) == first
+        if first is not None and scene.objects.get(first.name) == first:
+            return True
+        # a library override of the torch: its overridden helpers, parented to the override, stand for them
+        return any((SHELL_TAG in o or SPOT_TAG in o) and o.parent is not None and o.parent.data == self.light
+                   for o in scene.objects)
 
     def built_method(self) -> str | None:
         """"SHELL", "SPOTS", or None when nothing is built."""

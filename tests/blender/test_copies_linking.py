@@ -25,6 +25,9 @@ SHIFT = 1.0
 INSTANCE_TOL = 0.01
 # A pasted torch against its own file, EEVEE, per region at EEVEE_SAMPLES (measured 0.977-1.000).
 PASTE_TOL = 0.05
+# A moved library override against the appended torch moved the same way, EEVEE, per region: the override's
+# helpers keep the library's view (measured up to 1.20); a second twin beside them would give 2-3x.
+OVERRIDE_MOVED_TOL = 0.3
 
 
 def _corridor(tmp_path):
@@ -289,3 +292,58 @@ def test_a_torch_copied_and_pasted_into_another_file_renders_there_as_in_its_own
     thirds = _thirds(there["eevee"]) / _thirds(own["eevee"])
     print(f"eevee: pasted into another file against its own file, by thirds: {np.round(thirds, 4)}")
     assert thirds == pytest.approx(1.0, abs=PASTE_TOL)
+
+
+def test_a_library_override_of_the_torch_renders_as_the_linked_one_and_follows_a_move(ldrm, tmp_path):
+    """A torch kept in its own collection in a library file, linked into a shot and made a library override,
+    renders as the plain link does, in both engines: its overridden helpers stand for the library's, never
+    beside them. Moved, it renders in Cycles as the appended torch moved the same way."""
+    scene = bpy.context.scene
+    scene.frame_start = scene.frame_end = 1
+    coll = bpy.data.collections.new("Torch Asset")
+    scene.collection.children.link(coll)
+    obj = bh.add_point_light(energy=200.0, location=(0.0, 0.6, 1.0), radius=0.06)
+    scene.collection.objects.unlink(obj)
+    coll.objects.link(obj)
+    obj.data.ldrm.size = 16
+    lib = tmp_path / "lib" / "torch.blend"
+    bh.bake_for_both_engines(obj, lib)
+    scene.render.engine = bh.eevee_engine()
+    bh.save_blend(lib)
+    name = coll.name
+    px = {}
+    for kind in ("link", "override", "append"):
+        bpy.ops.wm.read_homefile(use_empty=True)
+        shot = bpy.context.scene
+        shot.frame_start = shot.frame_end = 1
+        bh.add_box_room(half=(2.0, 1.0, 1.0), center=(0.0, 0.0, 1.0))
+        bh.add_camera((0.0, -0.99, 1.0), (math.radians(90), 0.0, 0.0), lens=10.0)
+        bh.save_blend(tmp_path / kind / "shot.blend")
+        op = bpy.ops.wm.append if kind == "append" else bpy.ops.wm.link
+        assert op(directory=str(lib) + "/Collection/", files=[{"name": name}],
+                  instance_collections=False) == {"FINISHED"}
+        if kind == "override":  # what Object > Library Override > Make does
+            linked = next(c for c in bpy.data.collections if c.library is not None and c.name == name)
+            linked.override_hierarchy_create(shot, bpy.context.view_layer, do_fully_editable=True)
+            shot.collection.children.unlink(linked)
+        torch = next(o for o in shot.objects if o.type == "LIGHT" and "ldrm_eevee_shell" not in o)
+        for moved in (False, True):
+            if moved and kind == "link":
+                continue
+            torch.location.x += SHIFT if moved else 0.0
+            bh.cycles(shot, res=RES, samples=8, bounces=0)
+            px[kind, moved, "cycles"] = bh.render(tmp_path / kind / f"cycles_{moved}.exr")
+            eevee_settings(shot, res=RES, samples=EEVEE_SAMPLES)
+            px[kind, moved, "eevee"] = bh.render(tmp_path / kind / f"eevee_{moved}.exr")
+        twins = [o for o in shot.objects if o.get("ldrm_eevee_shell") == "twin" and o.visible_get()]
+        assert len(twins) == 1  # the override's own twin, not the library's beside it
+    for engine in ("cycles", "eevee"):
+        diff = bh.rel_diff(px["override", False, engine], px["link", False, engine])
+        print(f"{engine}: override against the plain link: {diff:.2e}")
+        assert diff < 1e-3
+    assert bh.rel_diff(px["override", True, "cycles"], px["append", True, "cycles"]) < 1e-3
+    # EEVEE, moved: the override keeps the library's shadow detail and near-wall reach (linked data, which the
+    # add-on does not change), where the appended torch gets the shot's: measured 1.00 / 1.20 / 1.10 by thirds
+    thirds = _thirds(px["override", True, "eevee"]) / _thirds(px["append", True, "eevee"])
+    print(f"eevee: the moved override against the moved append, by thirds: {np.round(thirds, 3)}")
+    assert np.all(np.abs(thirds - 1.0) < OVERRIDE_MOVED_TOL)
