@@ -107,8 +107,11 @@ def update_scene(scene, refresh: bool = True, collections: bool = False) -> list
     Date* off) only the helpers' linking follows; nothing is re-made. With ``collections`` the helpers follow
     their torch into the collections that hold it (:func:`follow_collections`, "collections")."""
     done = []
-    if collections and follow_collections(scene):
-        done.append(("", "collections"))
+    try:
+        if collections and follow_collections(scene):
+            done.append(("", "collections"))
+    except RuntimeError as exc:  # a collection Blender refuses to change: the rest of the upkeep still runs
+        done.append(("", f"failed: the helpers could not follow their torch's collections ({exc})"))
     # the lights first: a re-fit replaces helper objects, so scene.objects must not be walked while it runs
     lights = [la for la in dict.fromkeys(o.data for o in scene.objects if o.type == "LIGHT" and o.data is not None)
               if la.type == "POINT"]

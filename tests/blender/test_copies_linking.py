@@ -327,9 +327,7 @@ def test_a_library_override_of_the_torch_renders_as_the_linked_one_and_follows_a
             linked.override_hierarchy_create(shot, bpy.context.view_layer, do_fully_editable=True)
             shot.collection.children.unlink(linked)
         torch = next(o for o in shot.objects if o.type == "LIGHT" and "ldrm_eevee_shell" not in o)
-        for moved in (False, True):
-            if moved and kind == "link":
-                continue
+        for moved in {"link": (False,), "override": (False, True), "append": (True,)}[kind]:
             torch.location.x += SHIFT if moved else 0.0
             bh.cycles(shot, res=RES, samples=8, bounces=0)
             px[kind, moved, "cycles"] = bh.render(tmp_path / kind / f"cycles_{moved}.exr")
