@@ -84,7 +84,8 @@ def follow_collections(scene) -> int:
     n = 0
     flames = flames_collection()
     lights = []
-    for u in [o for o in scene.objects if o.type == "LIGHT" and o.library is None and o.data is not None]:
+    for u in [o for o in scene.objects if o.type == "LIGHT" and o.library is None and o.data is not None
+              and o.data.type == "POINT" and SHELL_TAG not in o]:
         for h in u.children:
             if PLANE_TAG in h:
                 n += follow_user_collections(h, u, flames, keep_own=in_master(u))

@@ -39,6 +39,9 @@ FACTORS = ("diffuse_factor", "specular_factor", "transmission_factor", "volume_f
 def eevee_settings(scene, res=(48, 48), samples=1):
     scene.render.engine = bh.eevee_engine()
     scene.eevee.taa_render_samples = samples
+    # one shadow ray, not the 4 a halftone's set-up gives the scene (ldrm_addon.shell.HALFTONE_SHADOW_RAYS):
+    # the grain is worst there, so each measured property holds at 4 too; 4 rays cost these renders 22 %
+    scene.eevee.shadow_ray_count = 1
     scene.render.resolution_x, scene.render.resolution_y = res
 
 
