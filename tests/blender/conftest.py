@@ -21,11 +21,12 @@ import blender_helpers as bh  # noqa: E402
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
-# Expensive render measurements that scripts/test.sh runs on one line only when two lines share Python, numpy and
+# Expensive measurements that scripts/test.sh runs on one line only when two lines share Python, numpy and
 # OpenImageIO (5.2 and 5.3 today): LDRM_RENDERS_MEASURED_ON names the line that runs them in the same run. Each
 # one's code path still runs on this line in the cheaper test named with it; what is left unmeasured here is only
-# Blender's own rendering of the same set-up. The EEVEE fidelity tests of the default method (the shell's and the
-# halftone's wall pattern, the near wall) and every Blender-data test still run on every line.
+# Blender's own rendering of the same set-up, or the same commands run again. The EEVEE fidelity tests of the
+# default method (the shell's and the halftone's wall pattern, the near wall) and every Blender-data test still
+# run on every line.
 MEASURED_ON_ONE_LINE = {
     # the SPOTS method's wall pattern against Cycles (5.3: 47 CPU s with the first EEVEE shader compile); the
     # cluster's EEVEE render: test_real_shadows_and_a_second_white_light_stays_white, test_only_spots_*
@@ -41,6 +42,11 @@ MEASURED_ON_ONE_LINE = {
     # re-bake's refit: test_state.py::test_rebake_with_a_new_seed_refits_the_eevee_cluster
     "test_eevee_shell.py::test_rebake_with_a_new_seed_shows_the_new_map_in_eevee[0.0]":
         "test_rebake_with_a_new_seed_shows_the_new_map_in_eevee[0.06]",
+    # a Flamenco job with a frame gap, a named light and another scene, its six commands run and compared with a
+    # full bake (9 CPU s); the batch command's chunks, finish and reuse on this line:
+    # test_batch.py::test_flamenco_plain_api_submission_runs_locally_and_equals_a_full_bake
+    "test_batch.py::test_flamenco_frame_lists_named_lights_and_scene":
+        "test_flamenco_plain_api_submission_runs_locally_and_equals_a_full_bake",
 }
 
 

@@ -312,7 +312,8 @@ def test_a_library_override_of_the_torch_renders_as_the_linked_one_and_follows_a
     bh.save_blend(lib)
     name = coll.name
     px = {}
-    for kind in ("link", "override", "append"):
+
+    def shot_with(kind):
         bpy.ops.wm.read_homefile(use_empty=True)
         shot = bpy.context.scene
         shot.frame_start = shot.frame_end = 1
@@ -322,26 +323,40 @@ def test_a_library_override_of_the_torch_renders_as_the_linked_one_and_follows_a
         op = bpy.ops.wm.append if kind == "append" else bpy.ops.wm.link
         assert op(directory=str(lib) + "/Collection/", files=[{"name": name}],
                   instance_collections=False) == {"FINISHED"}
-        if kind == "override":  # what Object > Library Override > Make does
-            linked = next(c for c in bpy.data.collections if c.library is not None and c.name == name)
-            linked.override_hierarchy_create(shot, bpy.context.view_layer, do_fully_editable=True)
-            shot.collection.children.unlink(linked)
-        torch = next(o for o in shot.objects if o.type == "LIGHT" and "ldrm_eevee_shell" not in o)
-        for moved in {"link": (False,), "override": (False, True), "append": (True,)}[kind]:
-            torch.location.x += SHIFT if moved else 0.0
-            bh.cycles(shot, res=RES, samples=8, bounces=0)
-            px[kind, moved, "cycles"] = bh.render(tmp_path / kind / f"cycles_{moved}.exr")
-            eevee_settings(shot, res=RES, samples=EEVEE_SAMPLES)
-            px[kind, moved, "eevee"] = bh.render(tmp_path / kind / f"eevee_{moved}.exr")
-        twins = [o for o in shot.objects if o.get("ldrm_eevee_shell") == "twin" and o.visible_get()]
-        assert len(twins) == 1  # the override's own twin, not the library's beside it
+        return shot
+
+    def render(shot, tag):
+        bh.cycles(shot, res=RES, samples=8, bounces=0)
+        px[tag, "cycles"] = bh.render(tmp_path / f"{tag}_cycles.exr")
+        eevee_settings(shot, res=RES, samples=EEVEE_SAMPLES)
+        px[tag, "eevee"] = bh.render(tmp_path / f"{tag}_eevee.exr")
+
+    def torch_of(shot):
+        return next(o for o in shot.objects if o.type == "LIGHT" and "ldrm_eevee_shell" not in o
+                    and o.library is None)
+
+    shot = shot_with("link")
+    render(shot, "link")
+    # what Object > Library Override > Make does, in the same shot
+    linked = next(c for c in bpy.data.collections if c.library is not None and c.name == name)
+    linked.override_hierarchy_create(shot, bpy.context.view_layer, do_fully_editable=True)
+    shot.collection.children.unlink(linked)
+    render(shot, "override")
+    torch = torch_of(shot)
+    torch.location.x += SHIFT
+    render(shot, "override moved")
+    twins = [o for o in shot.objects if o.get("ldrm_eevee_shell") == "twin" and o.visible_get()]
+    assert len(twins) == 1  # the override's own twin, not the library's beside it
+    shot = shot_with("append")
+    torch_of(shot).location.x += SHIFT
+    render(shot, "append moved")
     for engine in ("cycles", "eevee"):
-        diff = bh.rel_diff(px["override", False, engine], px["link", False, engine])
+        diff = bh.rel_diff(px["override", engine], px["link", engine])
         print(f"{engine}: override against the plain link: {diff:.2e}")
         assert diff < 1e-3
-    assert bh.rel_diff(px["override", True, "cycles"], px["append", True, "cycles"]) < 1e-3
+    assert bh.rel_diff(px["override moved", "cycles"], px["append moved", "cycles"]) < 1e-3
     # EEVEE, moved: the override keeps the library's shadow detail and near-wall reach (linked data, which the
     # add-on does not change), where the appended torch gets the shot's: measured 1.00 / 1.20 / 1.10 by thirds
-    thirds = _thirds(px["override", True, "eevee"]) / _thirds(px["append", True, "eevee"])
+    thirds = _thirds(px["override moved", "eevee"]) / _thirds(px["append moved", "eevee"])
     print(f"eevee: the moved override against the moved append, by thirds: {np.round(thirds, 3)}")
     assert np.all(np.abs(thirds - 1.0) < OVERRIDE_MOVED_TOL)
