@@ -29,8 +29,13 @@ LIVE_MIN = 0.02      # per-pixel alpha std where the mean alpha > 0.1, at least
 FRAMES = 48
 # (model, width, height): None keeps the default size (128 x 256). The LBM costs ~0.1 s per frame at 48 x 96
 # on two cores, so its sizes stay small.
+# The largest LBM lattice (4 s a test) runs where numpy is 2.x (Blender 5.2 and later); on Blender 4.5's numpy
+# 1.26 the 32 x 64 and 64 x 48 lattices run the same code.
+ON_NUMPY_2 = pytest.mark.skipif(np.lib.NumpyVersion(np.__version__) < "2.0.0",
+                                reason="the largest LBM lattice runs on numpy 2.x; the smaller ones cover 1.26")
+LBM_LARGEST = pytest.param("lbm", 48, 96, marks=ON_NUMPY_2)
 SIZES = [("classic", None, None), ("classic", 48, 96), ("classic", 32, 64), ("classic", 96, 48),
-         ("classic", 64, 64), ("classic", 256, 512), ("lbm", 48, 96), ("lbm", 32, 64), ("lbm", 64, 48)]
+         ("classic", 64, 64), ("classic", 256, 512), LBM_LARGEST, ("lbm", 32, 64), ("lbm", 64, 48)]
 
 
 def bake(tmp_path, model, width=None, height=None, *extra, frames=FRAMES):
@@ -63,7 +68,7 @@ def test_the_flame_is_never_cut_by_its_sprite(tmp_path, model, width, height):
 
 
 @pytest.mark.parametrize("model,width,height", [("classic", None, None), ("classic", 48, 96), ("classic", 32, 64),
-                                                ("lbm", 48, 96), ("lbm", 32, 64)])
+                                                LBM_LARGEST, ("lbm", 32, 64)])
 def test_the_flame_fades_before_the_top_by_itself(tmp_path, model, width, height):
     alpha = bake(tmp_path, model, width, height, "--edge-fade", 0)
     top = alpha[:, 0].max()
