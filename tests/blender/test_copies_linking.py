@@ -133,9 +133,9 @@ def test_light_linking_is_honoured_in_eevee(ldrm, tmp_path):
     assert again[walls].mean() == pytest.approx(unlinked[walls].mean(), rel=0.05)
 
 
-def _shot_with_torch_from(lib, names, kind, tmp_path):
-    """A new shot (a room and a camera of its own) with the library's torch objects appended or linked, as File >
-    Append / File > Link do."""
+def _shot_with_torch_from(lib, names, kind, tmp_path, id_type="Object"):
+    """A new shot (a room and a camera of its own) with the library's torch objects (or, ``id_type``
+    "Collection", its collection, not instanced) appended or linked, as File > Append / File > Link do."""
     bpy.ops.wm.read_homefile(use_empty=True)
     scene = bpy.context.scene
     scene.frame_start = scene.frame_end = 1
@@ -143,7 +143,8 @@ def _shot_with_torch_from(lib, names, kind, tmp_path):
     bh.add_camera((0.0, -0.99, 1.0), (math.radians(90), 0.0, 0.0), lens=10.0)
     bh.save_blend(tmp_path / kind / "shot.blend")
     op = bpy.ops.wm.link if kind == "link" else bpy.ops.wm.append
-    assert op(directory=str(lib) + "/Object/", files=[{"name": n} for n in names]) == {"FINISHED"}
+    extra = {"instance_collections": False} if id_type == "Collection" else {}
+    assert op(directory=f"{lib}/{id_type}/", files=[{"name": n} for n in names], **extra) == {"FINISHED"}
     return scene
 
 
@@ -313,18 +314,6 @@ def test_a_library_override_of_the_torch_renders_as_the_linked_one_and_follows_a
     name = coll.name
     px = {}
 
-    def shot_with(kind):
-        bpy.ops.wm.read_homefile(use_empty=True)
-        shot = bpy.context.scene
-        shot.frame_start = shot.frame_end = 1
-        bh.add_box_room(half=(2.0, 1.0, 1.0), center=(0.0, 0.0, 1.0))
-        bh.add_camera((0.0, -0.99, 1.0), (math.radians(90), 0.0, 0.0), lens=10.0)
-        bh.save_blend(tmp_path / kind / "shot.blend")
-        op = bpy.ops.wm.append if kind == "append" else bpy.ops.wm.link
-        assert op(directory=str(lib) + "/Collection/", files=[{"name": name}],
-                  instance_collections=False) == {"FINISHED"}
-        return shot
-
     def render(shot, tag):
         bh.cycles(shot, res=RES, samples=8, bounces=0)
         px[tag, "cycles"] = bh.render(tmp_path / f"{tag}_cycles.exr")
@@ -335,7 +324,7 @@ def test_a_library_override_of_the_torch_renders_as_the_linked_one_and_follows_a
         return next(o for o in shot.objects if o.type == "LIGHT" and "ldrm_eevee_shell" not in o
                     and o.library is None)
 
-    shot = shot_with("link")
+    shot = _shot_with_torch_from(lib, [name], "link", tmp_path, "Collection")
     render(shot, "link")
     # what Object > Library Override > Make does, in the same shot
     linked = next(c for c in bpy.data.collections if c.library is not None and c.name == name)
@@ -347,7 +336,7 @@ def test_a_library_override_of_the_torch_renders_as_the_linked_one_and_follows_a
     render(shot, "override moved")
     twins = [o for o in shot.objects if o.get("ldrm_eevee_shell") == "twin" and o.visible_get()]
     assert len(twins) == 1  # the override's own twin, not the library's beside it
-    shot = shot_with("append")
+    shot = _shot_with_torch_from(lib, [name], "append", tmp_path, "Collection")
     torch_of(shot).location.x += SHIFT
     render(shot, "append moved")
     for engine in ("cycles", "eevee"):
