@@ -184,6 +184,29 @@ def test_a_linked_torch_renders_as_the_appended_one_in_both_engines(ldrm, tmp_pa
     assert bh.rel_diff(px["link", "cycles"], px["none", "cycles"]) < 1e-3  # Cycles sees no helper at all
 
 
+def _torch_in_own_collection(scene):
+    """A 6 cm torch (16-texel map) standing only in a collection of its own, "Torch Asset"; (collection, light)."""
+    coll = bpy.data.collections.new("Torch Asset")
+    scene.collection.children.link(coll)
+    obj = bh.add_point_light(energy=200.0, location=(0.0, 0.6, 1.0), radius=0.06)
+    scene.collection.objects.unlink(obj)
+    coll.objects.link(obj)
+    obj.data.ldrm.size = 16
+    return coll, obj
+
+
+def _both_engines(scene, path_stem, pool=None) -> dict:
+    """The scene rendered in Cycles (RES, 8 samples, no bounces) and EEVEE (EEVEE_SAMPLES; ``pool``: its shadow
+    pool size in MB), by engine."""
+    bh.cycles(scene, res=RES, samples=8, bounces=0)
+    out = {"cycles": bh.render(f"{path_stem}_cycles.exr")}
+    eevee_settings(scene, res=RES, samples=EEVEE_SAMPLES)
+    if pool is not None:
+        scene.eevee.shadow_pool_size = pool
+    out["eevee"] = bh.render(f"{path_stem}_eevee.exr")
+    return out
+
+
 def test_a_collection_instance_of_the_torch_renders_as_the_torch_in_both_engines(ldrm, tmp_path):
     """The torch's EEVEE helpers and flame plane stand in the collections that hold the torch, so a *Collection
     Instance* of its collection brings them along, and its collection excluded from the view layer shows them
@@ -193,12 +216,7 @@ def test_a_collection_instance_of_the_torch_renders_as_the_torch_in_both_engines
     scene.frame_start = scene.frame_end = 1
     bh.add_box_room(half=(2.0, 1.0, 1.0), center=(0.0, 0.0, 1.0))
     bh.add_camera((0.0, -0.99, 1.0), (math.radians(90), 0.0, 0.0), lens=10.0)
-    torch_coll = bpy.data.collections.new("Torch Asset")
-    scene.collection.children.link(torch_coll)
-    obj = bh.add_point_light(energy=200.0, location=(0.0, 0.6, 1.0), radius=0.06)
-    scene.collection.objects.unlink(obj)
-    torch_coll.objects.link(obj)
-    obj.data.ldrm.size = 16
+    torch_coll, obj = _torch_in_own_collection(scene)
     obj.data.ldrm_flame.enabled = True
     obj.data.ldrm_flame.width, obj.data.ldrm_flame.height = 16, 32
     # a fixed fan: a camera-facing plane would turn towards the camera from the torch's own place, not the
@@ -214,16 +232,11 @@ def test_a_collection_instance_of_the_torch_renders_as_the_torch_in_both_engines
     px = {}
 
     def render(tag):
-        for engine in ("cycles", "eevee"):
-            if engine == "cycles":
-                bh.cycles(scene, res=RES, samples=8, bounces=0)
-            else:
-                eevee_settings(scene, res=RES, samples=EEVEE_SAMPLES)
-                # EEVEE 4.5 carries its shadow pool over from an earlier render in the process that overflowed
-                # it (another test's): the instance then came out 0.81-0.99 of the torch, and 1.000 alone or with
-                # a pool of another size, which EEVEE allocates anew
-                scene.eevee.shadow_pool_size = "1024"
-            px[tag, engine] = bh.render(tmp_path / f"{tag}_{engine}.exr")
+        # EEVEE 4.5 carries its shadow pool over from an earlier render in the process that overflowed it
+        # (another test's): the instance then came out 0.81-0.99 of the torch, and 1.000 alone or with a pool
+        # of another size, which EEVEE allocates anew
+        for engine, img in _both_engines(scene, tmp_path / tag, pool="1024").items():
+            px[tag, engine] = img
 
     obj.location.x += SHIFT  # the reference: the torch itself where the instance will put it
     render("torch")
@@ -263,19 +276,12 @@ def test_a_torch_copied_and_pasted_into_another_file_renders_there_as_in_its_own
         bh.add_camera((0.0, -0.99, 1.0), (math.radians(90), 0.0, 0.0), lens=10.0)
         return scene
 
-    def renders(scene, tag):
-        out = {}
-        bh.cycles(scene, res=RES, samples=8, bounces=0)
-        out["cycles"] = bh.render(tmp_path / f"{tag}_cycles.exr")
-        eevee_settings(scene, res=RES, samples=EEVEE_SAMPLES)
-        out["eevee"] = bh.render(tmp_path / f"{tag}_eevee.exr")
-        return out
 
     scene = room()
     obj = bh.add_point_light(energy=200.0, location=(0.5, 0.6, 1.0), radius=0.06)
     obj.data.ldrm.size = 16
     bh.bake_for_both_engines(obj, tmp_path / "torch.blend")
-    own = renders(scene, "own")
+    own = _both_engines(scene, tmp_path / "own")
     bh.select_only(obj)
     name = obj.name
     assert bpy.ops.view3d.copybuffer() == {"FINISHED"}
@@ -284,12 +290,12 @@ def test_a_torch_copied_and_pasted_into_another_file_renders_there_as_in_its_own
     bh.save_blend(tmp_path / "shot.blend")  # beside the torch's file: its //ldrm/ bake is the same folder
     assert bpy.ops.view3d.pastebuffer() == {"FINISHED"}
     pasted = bpy.data.objects[name]
-    there = renders(shot, "pasted")
+    there = _both_engines(shot, tmp_path / "pasted")
     helpers = ldrm.operators.eevee_helpers.EeveeHelpers(pasted.data)
     assert helpers.in_scene(shot) and len(helpers.shell_objects()) == 2  # one twin, one shell: not doubled
     assert bh.rel_diff(there["cycles"], own["cycles"]) < 1e-3
-    # EEVEE draws the pasted helpers with another noise pattern (it falls with the samples: the per-pixel
-    # difference is 0.19 at 2 samples, 0.07 at 16, what their square root predicts), at the same level
+    # EEVEE may draw the pasted helpers with another noise pattern (seen: a per-pixel difference of 0.19 at 2
+    # samples, 0.07 at 16, what their square root predicts), at the same level: 0.977-1.000 by thirds
     thirds = _thirds(there["eevee"]) / _thirds(own["eevee"])
     print(f"eevee: pasted into another file against its own file, by thirds: {np.round(thirds, 4)}")
     assert thirds == pytest.approx(1.0, abs=PASTE_TOL)
@@ -301,12 +307,7 @@ def test_a_library_override_of_the_torch_renders_as_the_linked_one_and_follows_a
     beside them. Moved, it renders in Cycles as the appended torch moved the same way."""
     scene = bpy.context.scene
     scene.frame_start = scene.frame_end = 1
-    coll = bpy.data.collections.new("Torch Asset")
-    scene.collection.children.link(coll)
-    obj = bh.add_point_light(energy=200.0, location=(0.0, 0.6, 1.0), radius=0.06)
-    scene.collection.objects.unlink(obj)
-    coll.objects.link(obj)
-    obj.data.ldrm.size = 16
+    coll, obj = _torch_in_own_collection(scene)
     lib = tmp_path / "lib" / "torch.blend"
     bh.bake_for_both_engines(obj, lib)
     scene.render.engine = bh.eevee_engine()
@@ -315,10 +316,8 @@ def test_a_library_override_of_the_torch_renders_as_the_linked_one_and_follows_a
     px = {}
 
     def render(shot, tag):
-        bh.cycles(shot, res=RES, samples=8, bounces=0)
-        px[tag, "cycles"] = bh.render(tmp_path / f"{tag}_cycles.exr")
-        eevee_settings(shot, res=RES, samples=EEVEE_SAMPLES)
-        px[tag, "eevee"] = bh.render(tmp_path / f"{tag}_eevee.exr")
+        for engine, img in _both_engines(shot, tmp_path / tag).items():
+            px[tag, engine] = img
 
     def torch_of(shot):
         return next(o for o in shot.objects if o.type == "LIGHT" and "ldrm_eevee_shell" not in o
