@@ -39,7 +39,7 @@ from ..ldrm_addon.shell import (ShellLevels, cell_reach, halftone_exponent, half
                                 near_exponent, reach_blocks, reference_reach, shell_levels, shell_mesh,
                                 uses_halftone)
 from ..node_groups import halftone, projection
-from .common import follow_user_collections, light_users
+from .common import follow_user_collections, light_users, remove_unused
 from .eevee_helpers import (HALF_KEY, KIND_KEY, LIMIT_KEY, NEAR_KEY, NEAR_PLACE, SHELL_TAG, VIEW_KEY,
                             EeveeHelpers, key_power, render_only_in_eevee, silence_node_tree, sync_twin)
 from .eevee_rays import first_surface, nearest_surface, own_parts
@@ -319,4 +319,77 @@ def refresh_view(light, scene) -> bool:
                 halftone.set_exponent(m.node_group, _exponent(light, scene))
     return True
 
+
+OWN_COPY_OF = "ldrm_own_copy_of"  # on an override's own copy of a library helper's data: what it was copied from
+
+
+def _library_stamp(block) -> str:
+    """What a library helper's data holds that its override's own copy must follow: the helpers' custom
+    properties (its kind, half-size, settings and view keys; not the add-on's registered settings, which Blender
+    4.5 lists among them once set) and, for a mesh, its cell count."""
+    def plain(v):  # an ID property array or group as its values (their repr is their address)
+        return v.to_list() if hasattr(v, "to_list") else v.to_dict() if hasattr(v, "to_dict") else v
+
+    parts = [(k, plain(block[k])) for k in sorted(block.keys()) if k.startswith("ldrm_") and k != OWN_COPY_OF]
+    if isinstance(block, bpy.types.Mesh):
+        parts.append(("cells", len(block.polygons)))
+    return f"{block.name_full}|{parts!r}"
+
+
+def _own_copy(ob) -> bool:
+    """Give the overridden helper ``ob`` its own local copy of its library data (the override records the
+    new pointer; nothing linked changes), made anew when the library's changed since; True if a copy was made."""
+    ref = ob.override_library.reference if ob.override_library is not None else None
+    src = ref.data if ref is not None else None
+    if src is None:
+        return False
+    stamp = _library_stamp(src)
+    if ob.data is not None and ob.data.library is None and ob.data.get(OWN_COPY_OF) == stamp:
+        return False
+    old = ob.data
+    ob.data = src.copy()
+    ob.data[OWN_COPY_OF] = stamp
+    if old is not None and old.library is None:
+        remove_unused([old])
+    return True
+
+
+def refresh_override_view(torch, scene) -> bool:
+    """A library override ``torch`` of an LDRM light: :func:`refresh_view` for its overridden helpers, whose data
+    is the library's, fitted where the torch stood there. When the shot's view of it differs, its helpers get
+    their own local copies of that data (:func:`_own_copy`; the override records them and they are saved with
+    the shot), which take the shot's shadow detail, near-wall reach and shadow step count. True if anything
+    changed. Nothing linked is changed: a shell of another kind or size needs the library's set-up."""
+    light = torch.data
+    parts = [o for o in torch.children if SHELL_TAG in o and o.override_library is not None]
+    twins = [o for o in parts if o.type == "LIGHT"]
+    if not twins:
+        return False
+    # an own copy of data the library has changed since (a re-fit there) is made anew, with the library's view
+    renewed = [_own_copy(o) for o in parts if o.data is not None and o.data.library is None]
+    key = view_key(scene, [torch])
+    if all(t.data.get(VIEW_KEY) == key for t in twins):
+        return any(renewed)
+    for o in parts:
+        _own_copy(o)
+    limit = resolution_limit(scene, [torch])
+    for t in twins:
+        t.data[LIMIT_KEY], t.data[VIEW_KEY] = limit, key
+        sync_twin(t.data, light)
+    half = next((float(t.data[HALF_KEY]) for t in twins if HALF_KEY in t.data), None)
+    where = repr([place(torch)])
+    for o in parts:
+        me = o.data
+        if o.type == "MESH" and me.get(KIND_KEY) == "halftone" and half and me.get(NEAR_PLACE) != where:
+            set_near(me, scene, [torch], half, light.shadow_soft_size)
+        for m in o.modifiers:
+            group = m.node_group if m.type == "NODES" else None
+            if group is None or halftone.N_OPEN not in group.nodes:
+                continue
+            exponent = _exponent(light, scene)
+            if abs(float(group.get(halftone.EXPONENT_KEY, 0.0)) - exponent) > 1e-9:
+                if group.library is not None:  # the library's group, for its own step count
+                    m.node_group = group = group.copy()
+                halftone.set_exponent(group, exponent)
+    return True
 

@@ -99,6 +99,12 @@ def follow_collections(scene) -> int:
     return n
 
 
+def _point_lights(scene) -> list:
+    """The point light data of ``scene``'s objects, once each."""
+    return [la for la in dict.fromkeys(o.data for o in scene.objects if o.type == "LIGHT" and o.data is not None)
+            if la.type == "POINT"]
+
+
 def update_scene(scene, refresh: bool = True, collections: bool = False) -> list[tuple[str, str]]:
     """Bring the EEVEE helpers of every enabled LDRM light in ``scene`` up to date and render them only in EEVEE;
     returns (light name, what was done) for each thing done: "refit", "settings", "view", "shown" (an older
@@ -114,8 +120,7 @@ def update_scene(scene, refresh: bool = True, collections: bool = False) -> list
     except RuntimeError as exc:  # a collection Blender refuses to change: the rest of the upkeep still runs
         done.append(("", f"failed: the helpers could not follow their torch's collections ({exc})"))
     # the lights first: a re-fit replaces helper objects, so scene.objects must not be walked while it runs
-    lights = [la for la in dict.fromkeys(o.data for o in scene.objects if o.type == "LIGHT" and o.data is not None)
-              if la.type == "POINT"]
+    lights = _point_lights(scene)
     for light in [la for la in lights if la.ldrm.enabled and la.ldrm.eevee_active and la.library is not None]:
         # linked from a library: its helpers were made in that file and come with it; only a shot that does not
         # show their collection yet gets it, under its own "LDRM Helpers" (local data)
@@ -123,6 +128,16 @@ def update_scene(scene, refresh: bool = True, collections: bool = False) -> list
         if helpers.collection is not None and not helpers.in_scene(scene):
             link_helper_collection(scene, helpers.collection)
             done.append((light.name, "linked helpers shown"))
+        # a library override of it: its overridden helpers take the shot's view in data of their own
+        for torch in [o for o in scene.objects if o.data is light and o.override_library is not None
+                      and SHELL_TAG not in o] if refresh else []:
+            try:
+                if eevee_shell.refresh_override_view(torch, scene):
+                    done.append((torch.name, "view"))
+            except RuntimeError as exc:  # data Blender refuses to change in this override
+                done.append((torch.name, f"failed: its helpers could not take the shot's view ({exc})"))
+    if done:  # again: an override's helpers may have replaced their own data above
+        lights = _point_lights(scene)
     for light in [la for la in lights if la.ldrm.enabled and la.ldrm.eevee_active and la.library is None]:
         helpers = EeveeHelpers(light)
         try:

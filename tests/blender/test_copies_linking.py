@@ -25,9 +25,6 @@ SHIFT = 1.0
 INSTANCE_TOL = 0.01
 # A pasted torch against its own file, EEVEE, per region at EEVEE_SAMPLES (measured 0.977-1.000).
 PASTE_TOL = 0.05
-# A moved library override against the appended torch moved the same way, EEVEE, per region: the override's
-# helpers keep the library's view (measured up to 1.20); a second twin beside them would give 2-3x.
-OVERRIDE_MOVED_TOL = 0.3
 
 
 def _corridor(tmp_path):
@@ -184,6 +181,16 @@ def test_a_linked_torch_renders_as_the_appended_one_in_both_engines(ldrm, tmp_pa
     assert bh.rel_diff(px["link", "cycles"], px["none", "cycles"]) < 1e-3  # Cycles sees no helper at all
 
 
+def _stamp(block):
+    """A helper's data as far as the EEVEE upkeep writes it: its custom properties and near-wall attribute."""
+    attr = block.attributes.get("ldrm_near") if isinstance(block, bpy.types.Mesh) else None
+    near = np.zeros(len(attr.data), dtype=np.float32) if attr is not None else np.zeros(0, dtype=np.float32)
+    if attr is not None:
+        attr.data.foreach_get("value", near)
+    props = {k: block[k].to_list() if hasattr(block[k], "to_list") else block[k] for k in block.keys()}
+    return repr(sorted(props.items())), near.tobytes()
+
+
 def _torch_in_own_collection(scene):
     """A 6 cm torch (16-texel map) standing only in a collection of its own, "Torch Asset"; (collection, light)."""
     coll = bpy.data.collections.new("Torch Asset")
@@ -304,7 +311,8 @@ def test_a_torch_copied_and_pasted_into_another_file_renders_there_as_in_its_own
 def test_a_library_override_of_the_torch_renders_as_the_linked_one_and_follows_a_move(ldrm, tmp_path):
     """A torch kept in its own collection in a library file, linked into a shot and made a library override,
     renders as the plain link does, in both engines: its overridden helpers stand for the library's, never
-    beside them. Moved, it renders in Cycles as the appended torch moved the same way."""
+    beside them. Moved, it renders in both engines as the appended torch moved the same way: its helpers take
+    the shot's view in data of their own, which the shot keeps, and nothing linked changes."""
     scene = bpy.context.scene
     scene.frame_start = scene.frame_end = 1
     coll, obj = _torch_in_own_collection(scene)
@@ -331,10 +339,26 @@ def test_a_library_override_of_the_torch_renders_as_the_linked_one_and_follows_a
     shot.collection.children.unlink(linked)
     render(shot, "override")
     torch = torch_of(shot)
+
+    def linked_helper_data():
+        return [b for b in list(bpy.data.lights) + list(bpy.data.meshes)
+                if b.library is not None and b.name.startswith(("LDRM EEVEE", "LDRM Shell"))]
+
+    library_data = {b.name_full: _stamp(b) for b in linked_helper_data()}
     torch.location.x += SHIFT
     render(shot, "override moved")
     twins = [o for o in shot.objects if o.get("ldrm_eevee_shell") == "twin" and o.visible_get()]
     assert len(twins) == 1  # the override's own twin, not the library's beside it
+    assert all(o.data.library is None for o in torch.children if "ldrm_eevee_shell" in o)  # their own copies
+    assert len(library_data) == 2 and library_data == {b.name_full: _stamp(b) for b in linked_helper_data()}
+    bh.save_blend(tmp_path / "shot.blend")  # the override keeps them
+    bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "shot.blend"))
+    shot, torch = bpy.context.scene, torch_of(bpy.context.scene)
+    assert all(o.data.library is None for o in torch.children if "ldrm_eevee_shell" in o)
+    # current, nothing to do; Blender 4.5 does not keep an override's light linking through a save, which the
+    # upkeep gives back
+    done = ldrm.operators.eevee_watch.update_scene(shot, collections=True)
+    assert done == ([] if bpy.app.version >= (5, 0) else [("", "shadow links")])
     shot = _shot_with_torch_from(lib, [name], "append", tmp_path, "Collection")
     torch_of(shot).location.x += SHIFT
     render(shot, "append moved")
@@ -342,9 +366,11 @@ def test_a_library_override_of_the_torch_renders_as_the_linked_one_and_follows_a
         diff = bh.rel_diff(px["override", engine], px["link", engine])
         print(f"{engine}: override against the plain link: {diff:.2e}")
         assert diff < 1e-3
-    assert bh.rel_diff(px["override moved", "cycles"], px["append moved", "cycles"]) < 1e-3
-    # EEVEE, moved: the override keeps the library's shadow detail and near-wall reach (linked data, which the
-    # add-on does not change), where the appended torch gets the shot's: measured 1.00 / 1.20 / 1.10 by thirds
-    thirds = _thirds(px["override moved", "eevee"]) / _thirds(px["append moved", "eevee"])
-    print(f"eevee: the moved override against the moved append, by thirds: {np.round(thirds, 3)}")
-    assert np.all(np.abs(thirds - 1.0) < OVERRIDE_MOVED_TOL)
+    # moved, the override's helpers take the shot's shadow detail and near-wall reach in data of their own, as
+    # the appended torch's do (the library's were fitted where it stood there: 1.00 / 1.20 / 1.10 by thirds)
+    for engine in ("cycles", "eevee"):
+        diff = bh.rel_diff(px["override moved", engine], px["append moved", engine])
+        print(f"{engine}: the moved override against the moved append: {diff:.2e}, by thirds "
+              f"{np.round(_thirds(px['override moved', engine]) / _thirds(px['append moved', engine]), 4)}")
+        assert diff < 1e-3
+
