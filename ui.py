@@ -60,7 +60,9 @@ class LDRM_PT_light(_LightPanel, bpy.types.Panel):
         preset = PRESETS.get(context.light.ldrm_status.preset)
         layout.operator_menu_enum("ldrm.apply_preset", "preset", icon="PRESET",
                                   text=f"Preset: {preset.label}" if preset else "Apply Preset")
+        layout.prop(s, "share_bake")
         col = layout.column()
+        col.active = s.share_bake is None  # a shared bake has the other light's flicker, size and folder
         for name, *_ in field_info(LdrmParams):
             if name == "size":
                 col.prop(s, "auto_size")
@@ -74,13 +76,17 @@ class LDRM_PT_light(_LightPanel, bpy.types.Panel):
                     _wrapped(col, "Auto Size: " + s.auto_size_info)
             elif name != "fps":
                 col.prop(s, name)
-        col.prop(s, "strength")
         col.prop(s, "directory")
+        col = layout.column()
+        col.prop(s, "strength")
         col.separator()
         col.prop(s, "jitter_amplitude")
         col.prop(s, "jitter_speed")
         owner = map_owner(context.light)
-        if owner is not None:
+        if s.share_bake is not None:
+            _wrapped(layout, f"Plays the bake of '{s.share_bake.name}' (one fire): Bake LDRM bakes that light, "
+                             f"and this one follows")
+        elif owner is not None:
             _wrapped(layout, f"Plays the map of '{owner}' (a copy): Bake LDRM gives it its own flicker and folder")
         row = layout.row(align=True)
         row.operator("ldrm.bake", icon="RENDER_ANIMATION")

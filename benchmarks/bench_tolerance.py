@@ -106,7 +106,8 @@ def bake(variant: str, tolerance: float, frames: tuple[int, int], display_only: 
     return {"variant": variant, "folder": folder, "maps": t_maps, "flame": t_flame,
             "mb_maps": sum(_megabytes(os.path.join(folder, "ldrm", o.data.name)) for o in lights),
             "mb_all": _megabytes(os.path.join(folder, "ldrm")),
-            "sizes": {o.name: o.data.ldrm.auto_size_info for o in lights}}
+            "sizes": {o.name: o.data.ldrm.auto_size_info if o.data.ldrm.share_bake is None
+                      else f"shares the bake of {o.data.ldrm.share_bake.name}" for o in lights}}
 
 
 def render(folder: str, frame: int, scale: int, samples: int, seed: int, name: str) -> np.ndarray:

@@ -50,8 +50,10 @@
 
 // The eval expressions name `C` only in the outermost iterable of a comprehension: Python 3.11 (Blender 4.5)
 // evaluates the rest of a comprehension in its own scope, where the add-on's eval locals are not visible.
+// A light that shares another light's bake (Share Bake Of) is baked, flame included, by that light's task.
 const LDRM_LIGHT =
-    "o.type == 'LIGHT' and o.data.type == 'POINT' and getattr(getattr(o.data, 'ldrm', None), 'enabled', False)";
+    "o.type == 'LIGHT' and o.data.type == 'POINT' and getattr(getattr(o.data, 'ldrm', None), 'enabled', False) " +
+    "and getattr(o.data.ldrm, 'share_bake', None) is None";
 const LIGHTS_EVAL =
     "', '.join(sorted({o.data.as_pointer(): o.name for o in sorted(C.scene.objects, key=lambda o: o.name, " +
     `reverse=True) if ${LDRM_LIGHT}}.values()))`;

@@ -102,6 +102,19 @@ def attach(light: bpy.types.Light, first_file: str, face_size: int, border: int,
     light.ldrm.projection = group
     projection.configure_projection(group, img, face_size, border, first, count, file_first, sequence,
                                     interpolation)
+    return _project(light, group)
+
+
+def share(light: bpy.types.Light, source: bpy.types.Light) -> bpy.types.NodeTree:
+    """Make ``light``'s node tree play ``source``'s map: the same projection group and image, so a re-bake of
+    ``source`` plays in both (*Share Bake Of*); returns the light tree."""
+    light.ldrm.projection, light.ldrm.image = source.ldrm.projection, source.ldrm.image
+    return _project(light, source.ldrm.projection)
+
+
+def _project(light: bpy.types.Light, group: bpy.types.NodeTree) -> bpy.types.NodeTree:
+    """``light``'s node tree: its light-local direction (TexCoord > Normal) through the projection ``group``
+    into an Emission of the light's LDRM strength."""
     tree = compat.ensure_light_tree(light)
     coord = node(tree, N_COORD, "ShaderNodeTexCoord", (-600, 0))
     proj = node(tree, N_PROJ, "ShaderNodeGroup", (-350, 0))

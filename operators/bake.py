@@ -15,8 +15,8 @@ from bpy.props import BoolProperty
 from ..ldrm_addon.bake import LDRM_PATTERN, ldrm_frame_bake
 from ..ldrm_addon.errors import LdrmError
 from ..node_groups import light_tree
-from .common import (LdrmLightsPoll, ModalBake, active_point_light, bake_folder, claim_own_bake, ldrm_light_objects,
-                     scene_frames)
+from .common import (LdrmLightsPoll, ModalBake, active_point_light, bake_folder, bake_objects, claim_own_bake,
+                     ldrm_light_objects, scene_frames, sharers)
 from .finish import map_finished
 from .scene_needs import resolve_params
 
@@ -52,12 +52,14 @@ class LDRM_OT_bake(LdrmLightsPoll, ModalBake, bpy.types.Operator):
                                          "only the active one")
 
     def _objects(self, context) -> list:
+        """The lights to bake: a light that shares another's bake (Share Bake Of) stands for that light."""
         if self.all_lights:
             objs = ldrm_light_objects(context.scene)
             if not objs:
                 raise LdrmError("no point light in this scene has LDRM enabled; enable LDRM on a point light")
-            return objs
-        return [active_point_light(context)]
+        else:
+            objs = [active_point_light(context)]
+        return bake_objects(context.scene, objs)
 
     def _start(self, context) -> None:
         self._scene = context.scene
@@ -93,6 +95,9 @@ class LDRM_OT_bake(LdrmLightsPoll, ModalBake, bpy.types.Operator):
 
     def _summary(self) -> str:
         names = ", ".join(o.name for o in self._lights)
+        shared = [la.name for o in self._lights for la in sharers(o.data)]
+        if shared:
+            names += f" (shared by {', '.join(shared)})"
         own = "".join(f"; {name} (a copy) now has its own {', '.join(what)}" for name, what in self._claimed)
         return f"baked LDRM of {names} ({self._frames_done} frames){own}"
 

@@ -6,7 +6,8 @@
 
 Bakes the LDRM maps of the file's LDRM point lights (all enabled ones, or those named) over the scene's frame
 range (or ``--frames``) and the flames of those that have one, attaches them, writes the dancing-shadow keys,
-and saves the file with ``--save``.
+and saves the file with ``--save``. A light that shares another light's bake (*Share Bake Of*) is baked as that
+light, and naming a light also bakes the flames of the lights that share its bake.
 Exit status 0 on success; otherwise a one-line ``error: ...`` saying what to change (2 for bad input).
 
 Render-farm chunks: ``--chunk C-D`` bakes only frames C..D of the bake and stops (nothing is attached or
@@ -28,7 +29,7 @@ from ..ldrm_addon import validate
 from ..ldrm_addon.bake import LDRM_PATTERN, ldrm_frame_bake
 from ..ldrm_addon.errors import LdrmError, ParameterError
 from ..node_groups import light_tree
-from .common import bake_folder, claim_own_bake, is_point_light, ldrm_light_objects
+from .common import bake_folder, bake_objects, claim_own_bake, is_point_light, ldrm_light_objects, sharers
 from .flame import bake_flame_for
 from .finish import map_finished
 from .scene_needs import resolve_params
@@ -104,6 +105,7 @@ def _open(path: str):
 
 
 def _select_lights(scene, names: list[str] | None) -> list:
+    """The light objects named (or every enabled LDRM light), one per light data."""
     if not names:
         objs = ldrm_light_objects(scene)
         if not objs:
@@ -132,13 +134,22 @@ def bake_file(args) -> int:
     first, last = validate.parse_frame_range(args.frames) if args.frames else (scene.frame_start, scene.frame_end)
     chunk = validate.parse_frame_range(args.chunk) if args.chunk else None
     jobs = validate.integer("--jobs", args.jobs, 1, 256)
-    objs = _select_lights(scene, args.lights)
+    named = _select_lights(scene, args.lights)
+    objs = bake_objects(scene, named)  # a light that shares another's bake (Share Bake Of) stands for that one
+    # every light's own flame, once a light data: the named ones', and those of the lights that share a baked
+    # light's map (one fire, baked by one task)
+    fire = [o for src in objs for o in sorted(scene.objects, key=lambda o: o.name) if o.data in sharers(src.data)]
+    flames = []
+    for o in named + objs + fire:
+        if getattr(o.data, "ldrm_flame", None) is not None and o.data.ldrm_flame.enabled and \
+                o.data not in [f.data for f in flames]:
+            flames.append(o)
     finished = []
     # Everything (LDRM, flames, dancing-shadow keys) follows the scene's range: use --frames for this run only.
     saved_range = scene.frame_start, scene.frame_end
     scene.frame_start, scene.frame_end = first, last
     try:
-        _bake_lights(args, scene, objs, first, last, chunk, jobs, finished)
+        _bake_lights(args, scene, objs, flames, first, last, chunk, jobs, finished)
     finally:
         scene.frame_start, scene.frame_end = saved_range
     if chunk is not None:
@@ -152,7 +163,7 @@ def bake_file(args) -> int:
     return 0
 
 
-def _bake_lights(args, scene, objs, first, last, chunk, jobs, finished) -> None:
+def _bake_lights(args, scene, objs, flames, first, last, chunk, jobs, finished) -> None:
     for obj in objs:
         light = obj.data
         claimed = claim_own_bake(light)
@@ -177,11 +188,10 @@ def _bake_lights(args, scene, objs, first, last, chunk, jobs, finished) -> None:
         finished.append(obj.name)
     if chunk is not None:
         return  # flames are sequential simulations: one task per light, baked by the finishing run
-    for obj in objs:
-        if getattr(obj.data, "ldrm_flame", None) is not None and obj.data.ldrm_flame.enabled:
-            bake_flame_for(obj, scene, progress=None if args.quiet else TextProgress(f"{obj.name} flame",
-                                                                                 steps=args.farm_progress))
-            finished.append(f"{obj.name} flame")
+    for obj in flames:
+        bake_flame_for(obj, scene, progress=None if args.quiet else TextProgress(f"{obj.name} flame",
+                                                                             steps=args.farm_progress))
+        finished.append(f"{obj.name} flame")
 
 
 def run(argv: list[str], prog: str = "blender -c ldrm") -> int:

@@ -56,6 +56,53 @@ def ldrm_light_objects(scene, only_enabled=True) -> list:
     return out
 
 
+def bake_source(light):
+    """The light whose bake ``light`` plays: its *Share Bake Of* light (followed to one that bakes its own),
+    else itself. Raises ParameterError for lights that share each other's bake."""
+    seen = [light]
+    while light.ldrm.share_bake is not None:
+        light = light.ldrm.share_bake
+        if light in seen:
+            if len(seen) == 1:
+                raise ParameterError(f"'{light.name}' is set to share its own bake; clear its Share Bake Of")
+            raise ParameterError(f"lights {', '.join(repr(la.name) for la in seen)} share each other's bake; "
+                                 f"clear Share Bake Of on one of them")
+        seen.append(light)
+    return light
+
+
+def sharers(source) -> list:
+    """The lights that play ``source``'s bake (*Share Bake Of*, directly or through another), in name order."""
+    out = []
+    for la in bpy.data.lights:
+        if la is source or la.type != "POINT" or getattr(la, "ldrm", None) is None or la.ldrm.share_bake is None:
+            continue
+        try:
+            if bake_source(la) is source:
+                out.append(la)
+        except ParameterError:
+            continue
+    return sorted(out, key=lambda la: la.name)
+
+
+def bake_objects(scene, objs) -> list:
+    """The light objects whose bakes ``objs`` need, once each: a light that shares another light's bake stands
+    for that light (an object of ``scene`` using it)."""
+    out = []
+    for obj in objs:
+        source = bake_source(obj.data)
+        if source is not obj.data:
+            user = next((o for o in sorted(scene.objects, key=lambda o: o.name) if o.data is source), None)
+            if user is None:
+                raise ParameterError(f"'{obj.name}' shares the bake of '{source.name}', which no object of scene "
+                                     f"'{scene.name}' uses; link an object of '{source.name}' into the scene, "
+                                     f"or clear Share Bake Of")
+            obj = user
+        if obj.data not in [o.data for o in out]:
+            out.append(obj)
+    return out
+
+
 def _raw_folder(light) -> str:
     return light.ldrm.directory or naming.default_light_folder(light.name)
 
@@ -75,7 +122,7 @@ def claim_own_bake(light) -> list[str]:
     for the report."""
     from ..node_groups.light_tree import map_owner
 
-    if map_owner(light) is None:
+    if map_owner(light) is None or light.ldrm.share_bake is not None:
         return []
     others = [la for la in bpy.data.lights if la != light and getattr(la, "ldrm", None) is not None
               and la.type == "POINT" and (la.ldrm.enabled or la.ldrm.projection is not None)]

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from ..node_groups import light_tree
 from . import eevee
-from .common import light_users
+from .common import light_users, sharers
 from .jitter import apply_jitter, remove_jitter
 
 # Lights whose LDRM checkbox is being set by this module: its update must not run the toggle path a second time.
@@ -32,6 +32,25 @@ def map_finished(light, scene, first_file: str, size: int, border: int, first: i
         _finishing.discard(light.name)
     for obj in light_users(light, scene):
         apply_jitter(obj, scene)
+    eevee.refresh(light, scene)
+    for other in sharers(light):
+        map_shared(other, light, scene)
+
+
+def map_shared(light, source, scene) -> None:
+    """``light`` plays ``source``'s bake (*Share Bake Of*; ``source`` is attached): show it in both engines, as
+    :func:`map_finished` does for a light's own bake. Its users keep their own dancing shadows and EEVEE helpers,
+    and each user's rotation turns the shared map."""
+    light_tree.share(light, source)
+    light.ldrm.baked_first, light.ldrm.baked_last = source.ldrm.baked_first, source.ldrm.baked_last
+    _finishing.add(light.name)
+    try:
+        light.ldrm.enabled = True
+    finally:
+        _finishing.discard(light.name)
+    if scene is not None:
+        for obj in light_users(light, scene):
+            apply_jitter(obj, scene)
     eevee.refresh(light, scene)
 
 

@@ -12,9 +12,11 @@ from bpy.props import (BoolProperty, EnumProperty, FloatProperty, FloatVectorPro
                        StringProperty)
 
 from ..ldrm_addon.cluster import DEFAULT_COUNT, MAX_COUNT
+from ..ldrm_addon.errors import LdrmError
 from ..ldrm_addon.params import LdrmParams
 from ..node_groups import light_tree
 from . import finish
+from .common import bake_source
 from .param_props import engine_properties, engine_values, light_settings_registration
 
 # Engine fields whose value comes from the scene, not from the light.
@@ -38,6 +40,24 @@ def _enabled_update(self, context):
 
 def _strength_update(self, context):
     light_tree.set_strength(self.id_data)
+
+
+def _share_poll(self, other) -> bool:
+    """Another LDRM point light that bakes its own map (no chains: what it shares is what it bakes)."""
+    return (other is not self.id_data and other.type == "POINT" and getattr(other, "ldrm", None) is not None
+            and other.ldrm.share_bake is None)
+
+
+def _share_update(self, context):
+    # Shared, the light plays the other light's bake at once, in both engines (operators/finish.py); cleared, it
+    # keeps playing it until its own first bake (the panel says so).
+    light = self.id_data
+    try:
+        source = bake_source(light)
+    except LdrmError:  # lights sharing each other's bake (set from Python): the next bake says what to change
+        return
+    if source is not light and light_tree.is_attached(source):
+        finish.map_shared(light, source, getattr(context, "scene", None) or bpy.context.scene)
 
 
 class LdrmLightSettings(bpy.types.PropertyGroup):
@@ -66,6 +86,11 @@ class LdrmLightSettings(bpy.types.PropertyGroup):
                                    "scene's view transform or the render's own noise, whichever is larger"),
         "auto_size_info": StringProperty(name="Auto Size Result", default="", options={"HIDDEN"},
                                          description="What Auto Size chose at the last bake, and why"),
+        "share_bake": PointerProperty(
+            type=bpy.types.Light, name="Share Bake Of", poll=_share_poll, update=_share_update,
+            description="Play another LDRM light's bake instead of a bake of its own: the lights of one fire share "
+                        "one map (its flicker, size and frames), baked once. Turn this light to show another "
+                        "side of the same fire. Empty: this light bakes its own"),
         "jitter_amplitude": FloatProperty(
             name="Shadow Jitter", default=0.0, min=0.0, soft_max=0.2, unit="LENGTH", subtype="DISTANCE",
             description="How far the light wanders from its rest position, so shadows dance (paper 5.2). "

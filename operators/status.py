@@ -22,7 +22,7 @@ from bpy.props import FloatProperty, IntProperty, StringProperty
 from ..ldrm_addon.bake import MANIFEST, load_manifest
 from ..ldrm_addon.errors import LdrmError
 from ..ldrm_addon.sight import render_noise
-from .common import bake_folder
+from .common import bake_folder, bake_source
 from .flame_files import flame_folder
 from .flame_properties import flame_params
 from .properties import ldrm_params
@@ -123,7 +123,12 @@ def _now(params_of, light, scene) -> dict:
 
 def ldrm_status(light, scene) -> dict | None:
     """The light's LDRM bake: ``first``, ``last``, ``size`` (face texels), ``bytes``, ``time`` (epoch s),
-    ``outdated`` and ``reasons`` (changed parameter names); None when nothing is baked where the light bakes."""
+    ``outdated`` and ``reasons`` (changed parameter names); None when nothing is baked where the light bakes.
+    A light that shares another light's bake shows that bake."""
+    try:
+        light = bake_source(light)
+    except LdrmError:
+        return None
     read = _read_bake(bake_folder, light)
     if read is None:
         return None

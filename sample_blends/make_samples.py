@@ -5,8 +5,8 @@ OLDEST supported Blender line, so every supported line opens them without a "new
 
 - torch_corridor.blend: a torch-lit stone corridor with bump-mapped walls, like the paper's Figure 5.
 - candle_table.blend: a candle (the Candle preset, with its flame) on a wooden table in a plastered room.
-- campfire.blend: a campfire lit by three LDRM lights with different seeds (the Campfire preset), with stones,
-  logs, a tent and trees to catch the dancing shadows.
+- campfire.blend: a campfire lit by three LDRM lights of one fire (the Campfire preset) that share one bake,
+  each turned another way, with stones, logs, a tent and trees to catch the dancing shadows.
 
 Materials are procedural and nothing is packed, so the files stay small (compressed).
 
@@ -312,12 +312,18 @@ def make_campfire(path):
     tent = bpy.context.active_object
     tent.name = "Tent"
     tent.data.materials.append(canvas)
-    # Three lights in the fire, each flickering on its own (different seeds), sharing the fire's power; one
+    # Three lights in one fire, sharing its power and one bake (Share Bake Of the first): each is turned
+    # another way, so each throws another side of the same flicker, and each dances on its own; the first
     # carries the flame fan.
-    for i, (x, y, z) in enumerate(((0.0, 0.0, 0.4), (0.18, -0.1, 0.3), (-0.15, 0.12, 0.32))):
+    places = ((0.0, 0.0, 0.4), (0.18, -0.1, 0.3), (-0.15, 0.12, 0.32))
+    turns = ((0.0, 0.0, 0.0), (50.0, 0.0, 120.0), (-40.0, 30.0, 240.0))
+    for i, ((x, y, z), turn) in enumerate(zip(places, turns)):
         fire = preset_light(f"Fire {i}", (x, y, z), "campfire", seed=10 + i, energy=320.0, flame=(i == 0))
+        fire.rotation_euler = tuple(math.radians(a) for a in turn)
         if i == 0:
             fire.data.ldrm_flame.offset = LOG_TOP - z   # the flame's base where the logs cross
+        else:
+            fire.data.ldrm.share_bake = bpy.data.lights["Fire 0"]
     camera(scene, (0.3, -4.2, 1.5), (78, 0, 4), 24.0)
     bpy.context.view_layer.objects.active = scene.objects["Fire 0"]
     bpy.ops.wm.save_as_mainfile(filepath=path, compress=True)

@@ -67,7 +67,7 @@ def test_bake_scene_command_line_with_spaces_and_non_ascii_path(ldrm, tmp_path):
 
 
 @pytest.mark.parametrize("case", ["no_ldrm_lights", "spot_light", "missing_file", "reversed_frames",
-                                  "unknown_light", "bad_jobs", "chunk_outside"])
+                                  "unknown_light", "bad_jobs", "chunk_outside", "shared_both_ways"])
 def test_bad_input_exits_2_with_one_line(ldrm, tmp_path, capsys, case):
     if case == "no_ldrm_lights":
         blend, extra = _scene_file(tmp_path / "a.blend", lights=()), []
@@ -83,6 +83,13 @@ def test_bad_input_exits_2_with_one_line(ldrm, tmp_path, capsys, case):
         blend, extra, expect = _scene_file(tmp_path / "a.blend"), ["--lights", "Ghost"], "no object named 'Ghost'"
     elif case == "bad_jobs":
         blend, extra, expect = _scene_file(tmp_path / "a.blend"), ["--jobs", "0"], "--jobs must be >= 1"
+    elif case == "shared_both_ways":  # Share Bake Of set from a script, past the panel's choices
+        _scene_file(tmp_path / "a.blend", lights=("Torch", "Brazier"))
+        torch, brazier = bpy.data.lights["Torch"], bpy.data.lights["Brazier"]
+        torch.ldrm.share_bake, brazier.ldrm.share_bake = brazier, torch
+        bh.save_blend(tmp_path / "a.blend")
+        blend, extra = str(tmp_path / "a.blend"), []
+        expect = "share each other's bake; clear Share Bake Of on one of them"
     else:
         blend, extra, expect = _scene_file(tmp_path / "a.blend"), ["--frames", "1-6", "--chunk", "5-9"], "outside"
     before = sorted(os.listdir(tmp_path))
@@ -291,11 +298,14 @@ def test_flamenco_submission_evals_give_the_batch_command_what_it_bakes(ldrm, tm
     bpy.context.scene.collection.objects.link(twin)
     plain = bh.add_point_light("Plain")
     assert not plain.data.ldrm.enabled
+    ember = bh.add_point_light("Ember")  # shares the Torch's bake: baked by the Torch's task
+    ember.data.ldrm.enabled = True
+    ember.data.ldrm.share_bake = bpy.data.objects["Torch"].data
     values = _evaluated(evals)
     assert values == {"frames": "3-40", "lights": "Brazier, Torch", "scene": "Scene", "light_count": 2,
                       "flame_count": 1}
     batch = _batch(ldrm)
-    objs = batch.ldrm_light_objects(bpy.context.scene)
+    objs = batch.bake_objects(bpy.context.scene, batch.ldrm_light_objects(bpy.context.scene))
     assert [o.name for o in objs] == ["Brazier", "Torch"] and len(objs) == values["light_count"]
     assert [o.name for o in objs if o.data.ldrm_flame.enabled] == ["Brazier"]
 

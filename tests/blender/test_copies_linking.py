@@ -5,6 +5,7 @@ EEVEE renders are compared with the same scene with every LDRM light unticked (t
 region, as Cycles is: the map is energy-normalised, so each light's mean level is its plain light's."""
 
 import math
+import os
 
 import bpy
 import numpy as np
@@ -25,6 +26,9 @@ SHIFT = 1.0
 INSTANCE_TOL = 0.01
 # A pasted torch against its own file, EEVEE, per region at EEVEE_SAMPLES (measured 0.977-1.000).
 PASTE_TOL = 0.05
+# A light that shares another light's bake against that light at its place and turn: the same map through the
+# same helpers (EEVEE may draw them with another noise pattern, as for a pasted torch).
+SHARED_TOL = {"cycles": 1e-3, "eevee": 0.05}
 
 
 def _corridor(tmp_path):
@@ -374,3 +378,46 @@ def test_a_library_override_of_the_torch_renders_as_the_linked_one_and_follows_a
               f"{np.round(_thirds(px['override moved', engine]) / _thirds(px['append moved', engine]), 4)}")
         assert diff < 1e-3
 
+
+
+def test_lights_of_one_fire_share_one_bake_in_both_engines(ldrm, tmp_path):
+    """A light set to *Share Bake Of* another plays that light's map: Bake LDRM on it bakes the other light, once,
+    into that light's folder, and a re-bake with a new seed reaches both by the next render. In both engines
+    the sharing light renders as the baked light would at its place and turn."""
+    scene = bpy.context.scene
+    scene.frame_start = scene.frame_end = 1
+    bh.add_box_room(half=(2.0, 1.0, 1.0), center=(0.0, 0.0, 1.0))
+    bh.add_camera((0.0, -0.99, 1.0), (math.radians(90), 0.0, 0.0), lens=10.0)
+    fire = bh.add_point_light("Fire", energy=200.0, location=(-1.0, 0.6, 1.0), radius=0.06)
+    fire.data.ldrm.size = 16
+    bh.bake_for_both_engines(fire, tmp_path / "fire.blend")
+    ember = bh.add_point_light("Ember", energy=200.0, location=(1.0, 0.5, 0.9), radius=0.06)
+    ember.rotation_euler = (0.4, 0.0, 1.2)
+    ember.data.ldrm.share_bake = fire.data  # plays the fire's map at once
+    assert ember.data.ldrm.enabled and ember.data.ldrm.projection == fire.data.ldrm.projection
+    bh.select_only(ember)
+    assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
+    common = ldrm.operators.common
+    folder = {la: common.bake_folder(la) for la in (fire.data, ember.data)}
+    fire.data.ldrm.seed += 1
+    assert bpy.ops.ldrm.bake() == {"FINISHED"}  # with the Ember active: the Fire's map is baked
+    assert os.path.isfile(os.path.join(folder[fire.data], "ldrm_0001.exr"))
+    assert not os.path.exists(folder[ember.data])
+    assert ember.data.ldrm.projection == fire.data.ldrm.projection
+    px = {}
+
+    def shot(tag, on):
+        for light, energy in ((fire.data, 200.0 * (on is fire)), (ember.data, 200.0 * (on is ember))):
+            light.energy = energy
+        for engine, img in _both_engines(scene, tmp_path / tag).items():
+            px[tag, engine] = img
+
+    shot("ember", ember)
+    fire.location, fire.rotation_euler = ember.location.copy(), ember.rotation_euler.copy()
+    shot("fire there", fire)
+    for engine in ("cycles", "eevee"):
+        diff = bh.rel_diff(px["ember", engine], px["fire there", engine])
+        print(f"{engine}: the sharing light against the baked light at its place: {diff:.2e}, by thirds "
+              f"{np.round(_thirds(px['ember', engine]) / _thirds(px['fire there', engine]), 4)}, level "
+              f"{np.round(_thirds(px['ember', engine]), 4)}")
+        assert diff < SHARED_TOL[engine] and _thirds(px["ember", engine])[2] > 0.05

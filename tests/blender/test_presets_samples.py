@@ -184,8 +184,14 @@ def test_sample_scene_opens_and_bakes(ldrm, tmp_path, name):
         s.auto_size, s.size = False, 8
         s.directory = str(tmp_path / obj.data.name)
     assert bpy.ops.ldrm.bake(all_lights=True) == {"FINISHED"}
+    common = ldrm.operators.common
     for obj in lights:
         assert ldrm.node_groups.light_tree.is_projecting(obj.data) and obj.data.ldrm.baked_last == 2
-        assert os.path.isfile(tmp_path / obj.data.name / "ldrm_0002.exr")
-    if name == "campfire.blend":
-        assert len(lights) >= 3 and len({o.data.ldrm.seed for o in lights}) == len(lights)
+        source = common.bake_source(obj.data)  # the light itself, or the one whose bake it shares
+        assert os.path.isfile(tmp_path / source.name / "ldrm_0002.exr")
+        assert obj.data.ldrm.projection == source.ldrm.projection
+    baked = common.bake_objects(scene, lights)
+    assert sorted(os.listdir(tmp_path)) == sorted(o.data.name for o in baked)  # nothing baked twice
+    if name == "campfire.blend":  # one fire: three lights, one bake, each light turned another way
+        assert len(lights) == 3 and len(baked) == 1
+        assert len({tuple(round(a, 3) for a in o.rotation_euler) for o in lights}) == 3
