@@ -146,6 +146,9 @@ def bake_folder(light) -> str:
     for other in bpy.data.lights:
         if other == light or getattr(other, "ldrm", None) is None or not other.ldrm.enabled:
             continue
+        if other.ldrm.share_bake is not None or (other.ldrm.projection is not None
+                                                 and other.ldrm.projection == light.ldrm.projection):
+            continue  # it bakes nothing of its own (it shares a bake, or is a copy still playing this map)
         if os.path.normcase(os.path.normpath(bpy.path.abspath(_raw_folder(other)))) == os.path.normcase(path):
             raise BakeIOError(f"lights '{light.name}' and '{other.name}' would bake into the same folder "
                               f"{raw}; rename one of them or give one its own Bake Folder")

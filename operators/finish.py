@@ -11,10 +11,23 @@ helpers hidden and the point light's EEVEE influence back); on, all of it comes 
 
 from __future__ import annotations
 
+import bpy
+
 from ..node_groups import light_tree
 from . import eevee
 from .common import light_users, sharers
 from .jitter import apply_jitter, remove_jitter
+
+
+def copies_playing(light) -> list:
+    """Lights other than ``light`` that play its map without sharing its bake: Shift+D copies of it before
+    their first bake (the same projection group)."""
+    group = light.ldrm.projection
+    if group is None:
+        return []
+    return [la for la in bpy.data.lights if la is not light and la.type == "POINT" and getattr(la, "ldrm", None)
+            is not None and la.ldrm.projection == group and la.ldrm.share_bake is None]
+
 
 # Lights whose LDRM checkbox is being set by this module: its update must not run the toggle path a second time.
 _finishing: set[str] = set()
@@ -35,6 +48,9 @@ def map_finished(light, scene, first_file: str, size: int, border: int, first: i
     eevee.refresh(light, scene)
     for other in sharers(light):
         map_shared(other, light, scene)
+    for other in copies_playing(light):  # a Shift+D copy before its own bake plays this map too
+        other.ldrm.baked_first, other.ldrm.baked_last = light.ldrm.baked_first, light.ldrm.baked_last
+        eevee.refresh(other, scene)
 
 
 def map_shared(light, source, scene) -> None:

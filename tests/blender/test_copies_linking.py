@@ -93,13 +93,29 @@ def test_shift_d_and_alt_d_copies_render_in_eevee_as_in_cycles(ldrm, tmp_path):
 
 
 def test_a_shift_d_copy_gets_its_own_flicker_and_folder_on_its_next_bake(ldrm, tmp_path):
+    """A Shift+D copy plays the original's map, in EEVEE too, through the original's re-bakes (which its Bake
+    Folder does not block); its own first bake gives it a seed and folder of its own, the original's untouched."""
     scene, obj = _corridor(tmp_path)
     obj.data.ldrm.directory = "//shared_bake/"
     assert bpy.ops.ldrm.bake() == {"FINISHED"}
     folder = bpy.path.abspath("//shared_bake/")
-    hashes = ldrm.ldrm_addon.bake.load_manifest(folder)["files"]
     copy = _duplicate(obj, linked=False)
     assert copy.data.ldrm.seed == obj.data.ldrm.seed and copy.data.ldrm.directory == obj.data.ldrm.directory
+    # until its own bake the copy plays the original's map, in EEVEE too: a re-bake of the original re-makes
+    # the copy's helpers from the new map
+    ldrm.operators.eevee_watch.update_scene(scene)  # the copy's own helpers, as by the next render
+    helpers = ldrm.operators.eevee_helpers.EeveeHelpers
+
+    def made_for(light):  # what a map gives the helpers: the twin's colour and power
+        twin = helpers(light).twins()[0]
+        return tuple(round(c, 6) for c in twin.color) + (round(twin.energy, 6),)
+
+    before = made_for(obj.data)
+    obj.data.ldrm.seed += 1
+    bh.select_only(obj)
+    assert bpy.ops.ldrm.bake() == {"FINISHED"}
+    assert made_for(copy.data) == made_for(obj.data) != before  # (the original's own folder is no obstacle)
+    hashes = ldrm.ldrm_addon.bake.load_manifest(folder)["files"]
     bh.select_only(copy)
     assert bpy.ops.ldrm.bake() == {"FINISHED"}
     assert copy.data.ldrm.seed != obj.data.ldrm.seed
