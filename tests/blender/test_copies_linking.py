@@ -20,6 +20,9 @@ EEVEE_SAMPLES = 2
 # nothing in its place) renders at the other lights' spill only: 0.35 of the plain level was measured.
 LEVEL_TOL = 0.15
 LINKED_DARK = 0.02    # light reaching a wall that the light's receivers leave out, over its unlinked level
+# EEVEE's wall where the ball's shadow falls, the ball excluded from the torch's shadows, over the same without
+# the ball: the same objects cast the same shadows, but for the grain of 2 samples
+SHADOW_LINK_TOL = 0.1
 # A collection instance of the torch, SHIFT m along the room, against the torch itself moved there: the same
 # objects in the same places (a twin left behind at the torch's own place differs by about half the picture).
 SHIFT = 1.0
@@ -148,6 +151,42 @@ def test_light_linking_is_honoured_in_eevee(ldrm, tmp_path):
     again = bh.luminance(bh.render(tmp_path / "again.exr"))
     assert twin.light_linking.receiver_collection is None
     assert again[walls].mean() == pytest.approx(unlinked[walls].mean(), rel=0.05)
+
+
+def test_shadow_linking_is_honoured_in_eevee(ldrm, tmp_path):
+    """A ball the camera does not see, between the torch and the wall, shadows the wall in both engines; set to
+    Exclude in the torch's shadow linking (its blocker collection) it casts no shadow from the torch in EEVEE,
+    as in Cycles: the wall there is lit as without the ball."""
+    scene, obj = _corridor(tmp_path)
+    ball = bh.add_uv_sphere("Ball", 0.1, bh.diffuse_material("Grey"), segments=16, rings=8, inward=False)
+    ball.location = (-3.0, 0.8, 1.0)
+    ball.visible_camera = False
+    lum = {}
+
+    def shot(tag, engines=("cycles", "eevee")):
+        for engine in engines:
+            if engine == "cycles":
+                bh.cycles(scene, res=RES, samples=8, bounces=0)
+            else:
+                eevee_settings(scene, res=RES, samples=EEVEE_SAMPLES)
+            lum[tag, engine] = bh.luminance(bh.render(tmp_path / f"{tag}_{engine}.exr"))
+
+    shot("shadowed")
+    blockers = bpy.data.collections.new("Torch blockers")
+    blockers.objects.link(ball)
+    blockers.collection_objects[0].light_linking.link_state = "EXCLUDE"
+    obj.light_linking.blocker_collection = blockers
+    shot("left out")
+    ball.hide_render = True
+    shot("no ball", engines=("eevee",))
+    shadow = lum["shadowed", "cycles"] < 0.5 * lum["left out", "cycles"]  # where Cycles drops the ball's shadow
+    assert shadow.sum() >= 10
+    dark = {e: lum["shadowed", e][shadow].mean() / lum["left out", e][shadow].mean() for e in ("cycles", "eevee")}
+    lit = lum["left out", "eevee"][shadow].mean() / lum["no ball", "eevee"][shadow].mean()
+    print(f"the ball's shadow, linked in over left out: Cycles {dark['cycles']:.3f}, EEVEE {dark['eevee']:.3f}; "
+          f"EEVEE left out over without the ball: {lit:.4f}")
+    assert dark["eevee"] < 0.5  # EEVEE does draw the ball's shadow while it is linked in
+    assert lit == pytest.approx(1.0, abs=SHADOW_LINK_TOL)
 
 
 def _shot_with_torch_from(lib, names, kind, tmp_path, id_type="Object"):
