@@ -1,5 +1,6 @@
-"""A torch in a studio's pipeline: copied with Shift+D and Alt+D, and restricted by light linking, it renders in
-EEVEE as in Cycles on the next render, with no button.
+"""A torch in a studio's pipeline: copied with Shift+D, Alt+D or Ctrl+C / Ctrl+V, restricted by light and shadow
+linking, linked from a library (plainly, as a collection instance or as a library override) and lit with other
+lights of one fire that share its bake, it renders in EEVEE as in Cycles on the next render, with no button.
 
 EEVEE renders are compared with the same scene with every LDRM light unticked (the plain lights), region by
 region, as Cycles is: the map is energy-normalised, so each light's mean level is its plain light's."""
