@@ -79,7 +79,8 @@ HALFTONE_RADII = (0.02, 0.03, 0.06, 0.10, 0.15)
 # k = mean of log(passed) / log(x) at x = 0.5, 0.75, 0.9, per shadow step count (6 = EEVEE's default, 16 = Paper
 # Settings MEDIUM / HIGH), one per HALFTONE_RADII. Fitted to the box room's response table (Blender 5.2, EEVEE 16
 # samples, shell at 5 radii), docs/design.md#halftone-response; checked by tests/blender/test_eevee_shell.py
-# (test_soft_light_wall_pattern_matches_cycles_through_the_halftone).
+# (test_soft_light_wall_pattern_matches_cycles_through_the_halftone); re-measure on a Blender line:
+# benchmarks/bench_halftone_response.py (exits 1 where a row no longer agrees).
 HALFTONE_EXPONENT = {6: (1.83, 1.77, 1.54, 1.20, 0.82),
                      16: (1.63, 1.41, 0.87, 0.40, 0.25)}
 

@@ -9,6 +9,7 @@ so the upkeep (operators/eevee_watch.py) refreshes it only when the view or the 
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 
 import bpy
@@ -197,7 +198,36 @@ def _state(idblock, paths, animation=None) -> list:
     return out
 
 
+_PASS: dict | None = None  # place() of each object during one upkeep pass (one_pass)
+
+
+@contextlib.contextmanager
+def one_pass():
+    """Within it :func:`place` reads each object once: an upkeep pass (operators/eevee_watch.py) asks for the
+    same places once a light for its view key and again for its near-wall check, and nothing it does moves an
+    object."""
+    global _PASS
+    outer = _PASS is not None
+    if not outer:
+        _PASS = {}
+    try:
+        yield
+    finally:
+        if not outer:
+            _PASS = None
+
+
 def place(ob, seen: frozenset = frozenset()) -> list:
+    """Where ``ob`` is over the frame range (:func:`_place`), once an object within :func:`one_pass`."""
+    if _PASS is None or seen:
+        return _place(ob, seen)
+    key = ob.as_pointer()
+    if key not in _PASS:
+        _PASS[key] = _place(ob, seen)
+    return _PASS[key]
+
+
+def _place(ob, seen: frozenset = frozenset()) -> list:
     """Where ``ob`` is over the frame range, as a value that does not change with the current frame: its world
     matrix when neither it nor a parent is animated or constrained (the usual case), else, up its parents, each
     one's animation keys, unanimated transform values, parent inverse and constraints, with each constraint

@@ -41,7 +41,7 @@ from bpy.app.handlers import persistent
 
 from .. import compat
 from ..ldrm_addon.errors import LdrmError
-from . import eevee, eevee_shell
+from . import eevee, eevee_shell, eevee_view
 from .common import (follow_user_collections, in_master, light_users, link_helper_collection,
                      place_helper_collection)
 from .eevee_helpers import SHELL_TAG, SPOT_TAG, EeveeHelpers
@@ -112,7 +112,14 @@ def update_scene(scene, refresh: bool = True, collections: bool = False) -> list
     light whose map cannot be read keeps its helpers; the others are still updated). Writes nothing that is
     already so, so an up-to-date file stays unmodified. Without ``refresh`` (the preference *Keep EEVEE Up to
     Date* off) only the helpers' linking follows; nothing is re-made. With ``collections`` the helpers follow
-    their torch into the collections that hold it (:func:`follow_collections`, "collections")."""
+    their torch into the collections that hold it (:func:`follow_collections`, "collections"). Each object's
+    place is read once a pass (``eevee_view.one_pass``)."""
+    with eevee_view.one_pass():
+        return _update_scene(scene, refresh, collections)
+
+
+def _update_scene(scene, refresh: bool = True, collections: bool = False) -> list[tuple[str, str]]:
+    """:func:`update_scene` itself."""
     done = []
     try:
         if collections and follow_collections(scene):
