@@ -149,7 +149,7 @@ def bake_file(args) -> int:
     saved_range = scene.frame_start, scene.frame_end
     scene.frame_start, scene.frame_end = first, last
     try:
-        _bake_lights(args, scene, objs, flames, first, last, chunk, jobs, finished)
+        _bake_lights(args, scene, objs, first, last, chunk, jobs, finished, flames)
     finally:
         scene.frame_start, scene.frame_end = saved_range
     if chunk is not None:
@@ -163,7 +163,11 @@ def bake_file(args) -> int:
     return 0
 
 
-def _bake_lights(args, scene, objs, flames, first, last, chunk, jobs, finished) -> None:
+def _bake_lights(args, scene, objs, first, last, chunk, jobs, finished, flames=None) -> None:
+    """Bake ``objs``' maps (all of them, or ``chunk``), then, unless a chunk, ``flames`` (default: the flames of
+    ``objs``); the names of what was finished go to ``finished``."""
+    if flames is None:
+        flames = [o for o in objs if getattr(o.data, "ldrm_flame", None) is not None and o.data.ldrm_flame.enabled]
     for obj in objs:
         light = obj.data
         claimed = claim_own_bake(light)
