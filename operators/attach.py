@@ -69,9 +69,13 @@ def attach_file(light, filepath: str, mode: str = "AUTO", border: int = 1, scene
         else:
             first = last = bpy.context.scene.frame_start
             first_file = path
+    shared = light.ldrm.share_bake  # an attached map is the light's own: it no longer shares another's bake
+    if shared is not None:
+        light.ldrm.share_bake = None
     map_finished(light, scene or bpy.context.scene, first_file, layout.size, layout.border, first, last - first + 1, first,
                  sequence)
-    return {"size": layout.size, "border": layout.border, "first": first, "last": last, "sequence": sequence}
+    return {"size": layout.size, "border": layout.border, "first": first, "last": last, "sequence": sequence,
+            "unshared": shared.name if shared is not None else None}
 
 
 class LDRM_OT_attach(PointLightPoll, bpy.types.Operator):
@@ -107,7 +111,8 @@ class LDRM_OT_attach(PointLightPoll, bpy.types.Operator):
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
         frames = f"frames {info['first']}-{info['last']}" if info["sequence"] else "single image"
-        self.report({"INFO"}, f"{obj.name}: attached {info['size']}-texel cube map, {frames}")
+        unshared = f"; it no longer shares the bake of {info['unshared']}" if info["unshared"] else ""
+        self.report({"INFO"}, f"{obj.name}: attached {info['size']}-texel cube map, {frames}{unshared}")
         return {"FINISHED"}
 
 

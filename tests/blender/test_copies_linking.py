@@ -439,7 +439,7 @@ def test_a_library_override_of_the_torch_renders_as_the_linked_one_and_follows_a
 def test_lights_of_one_fire_share_one_bake_in_both_engines(ldrm, tmp_path):
     """A light set to *Share Bake Of* another plays that light's map: Bake LDRM on it bakes the other light, once,
     into that light's folder, and a re-bake with a new seed reaches both by the next render. In both engines
-    the sharing light renders as the baked light would at its place and turn."""
+    the sharing light renders as the baked light would at its place and turn; a map attached to it is its own."""
     scene = bpy.context.scene
     scene.frame_start = scene.frame_end = 1
     bh.add_box_room(half=(2.0, 1.0, 1.0), center=(0.0, 0.0, 1.0))
@@ -477,3 +477,7 @@ def test_lights_of_one_fire_share_one_bake_in_both_engines(ldrm, tmp_path):
               f"{np.round(_thirds(px['ember', engine]) / _thirds(px['fire there', engine]), 4)}, level "
               f"{np.round(_thirds(px['ember', engine]), 4)}")
         assert diff < SHARED_TOL[engine] and _thirds(px["ember", engine])[2] > 0.05
+    # a map attached to the sharing light is its own: it no longer shares the fire's bake
+    bh.select_only(ember)
+    assert bpy.ops.ldrm.attach(filepath=os.path.join(folder[fire.data], "ldrm_0001.exr")) == {"FINISHED"}
+    assert ember.data.ldrm.share_bake is None and ember.data.ldrm.projection != fire.data.ldrm.projection
