@@ -79,7 +79,14 @@ def _room(folder: str, radius: float, steps: int, args):
     scene.eevee.shadow_step_count = steps
     bh.select_only(obj)
     assert bpy.ops.ldrm.bake() == {"FINISHED"}
-    assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
+    shell_rule = _ext("operators.eevee_shell")
+    saved = shell_rule.SHELL_PER_RADIUS, shell_rule.SHELL_MIN_RADII
+    if args.shell_radii:  # the shell's half-size in light radii instead of the rule's (eevee_shell.half_size)
+        shell_rule.SHELL_PER_RADIUS = shell_rule.SHELL_MIN_RADII = args.shell_radii
+    try:
+        assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
+    finally:
+        shell_rule.SHELL_PER_RADIUS, shell_rule.SHELL_MIN_RADII = saved
     shell = next((o for o in obj.children if o.get("ldrm_eevee_shell") == "shell" and o.modifiers), None)
     if shell is None:  # k below HALFTONE_MIN_EXPONENT (ldrm_addon.shell.uses_halftone): the transparent shell
         return scene, obj, None
@@ -145,6 +152,8 @@ def main(argv=None) -> int:
     ap.add_argument("--quarter", action="store_true", help="also x = 0.25 (not fitted; the table shows some)")
     ap.add_argument("--own-detail", action="store_true",
                     help="the twin at EEVEE's own shadow detail instead of the one its view gives it")
+    ap.add_argument("--shell-radii", type=float, default=0.0,
+                    help="the shell's half-size in light radii (default: the set-up's rule, 5 radii here)")
     ap.add_argument("--tolerance", type=float, default=0.05, help="largest |k measured - k fitted| that agrees")
     args = ap.parse_args(argv)
     install_extension()

@@ -28,8 +28,9 @@ from .blackbody import LUMINANCE_REC709
 from .cubemap import FACE_BASIS, FACE_NAMES, CubeLayout
 from .errors import ParameterError
 
-__all__ = ["HALFTONE_EXPONENT", "HALFTONE_MAX_CELLS", "HALFTONE_SHADOW_RAYS", "HALFTONE_VIEWPORT_CELLS", "LEVEL_BOTH", "LEVEL_RENDER",
-           "LEVEL_VIEWPORT", "HALFTONE_MIN_BLUR", "HALFTONE_MIN_EXPONENT", "HALFTONE_RADII",
+__all__ = ["HALFTONE_EXPONENT", "HALFTONE_MAX_CELLS", "HALFTONE_MAX_SPREAD", "HALFTONE_SHADOW_RAYS",
+           "HALFTONE_VIEWPORT_CELLS", "LEVEL_BOTH", "LEVEL_RENDER", "LEVEL_VIEWPORT", "HALFTONE_MIN_BLUR",
+           "HALFTONE_MIN_EXPONENT", "HALFTONE_RADII",
            "REACH_BLOCKS", "REACH_FLOOR", "REACH_LEAK", "TWIN_TEXEL_PIXELS", "ShellLevels",
            "cell_reach", "dot_side", "film_pixel_radius", "halftone_cells", "halftone_cell_count", "halftone_levels",
            "halftone_exponent", "near_exponent", "reach_blocks", "reach_gain", "reference_reach", "shell_levels",
@@ -52,6 +53,14 @@ TWIN_TEXEL_PIXELS = 2.0
 # The light's soft shadow blurs the squares together when it spans several cells: the penumbra seen through the
 # shell spans about radius / half-size (0.2 at the usual 5 radii, 6 cells of a 64-cell face).
 HALFTONE_MIN_BLUR = 0.1   # radius / half-size below this (hard or nearly hard lights): the transparent shell
+# radius / half-size above this (a big light whose shell nearby surfaces press close around it, as the campfire's
+# 25 cm lights between its logs at 1.2 radii): the transparent shell. EEVEE's response through the cells rises
+# with radius / half-size, and HALFTONE_EXPONENT was measured at 0.2 (5 radii). Measured k
+# (benchmarks/bench_halftone_response.py --shell-radii, Blender 5.2, 6 steps) at 0.2 / 0.4 / 0.5 / 0.83:
+# 6 cm 1.51 / 1.78 / 1.84 / 1.88, 25 cm 0.82 (the table's) / 0.96 / 1.18 / 1.58. The campfire sample's halftone
+# rendered at 0.67 of its plain EEVEE light, its transparent shell at 0.98. Up to 0.4 (a torch 30 cm from a wall)
+# the near-wall correction (REACH_LEAK, fitted in that room) takes up the difference.
+HALFTONE_MAX_SPREAD = 0.5
 HALFTONE_MAX_CELLS = 64   # cells per face edge at most (the penumbra spans 6+ of them at radius / half 0.2)
 # The viewport's halftone: a coarser set of cells in the same mesh, like a modifier's viewport level. Playback
 # costs about the number of cells (Blender 5.2, 2 cores: 4.1 ms a light a frame at 64, 1.1 ms at 32), and the
@@ -222,12 +231,15 @@ def shell_mesh(layout: CubeLayout) -> tuple[NDArray[np.float64], NDArray[np.int6
 def uses_halftone(radius: float, half: float, steps: int = 6) -> bool:
     """True when a light of ``radius`` with a shell of half-size ``half`` gets the halftone shell under a scene
     shadow step count of ``steps``: its penumbra through the shell spans at least ``HALFTONE_MIN_BLUR`` of a face's
-    half-width, and EEVEE's response there is one the halftone can be opened for (``HALFTONE_MIN_EXPONENT``).
+    half-width and at most ``HALFTONE_MAX_SPREAD``, and EEVEE's response there is one the halftone can be opened
+    for (``HALFTONE_MIN_EXPONENT``).
 
     >>> uses_halftone(0.06, 0.3), uses_halftone(0.0, 0.05), uses_halftone(0.004, 0.05), uses_halftone(0.1, 0.5, 16)
     (True, False, False, False)
+    >>> uses_halftone(0.06, 0.156), uses_halftone(0.25, 0.3)  # a torch 30 cm from a wall; a campfire's light
+    (True, False)
     """
-    if not (radius > 0.0 and half > 0.0 and radius / half >= HALFTONE_MIN_BLUR):
+    if not (radius > 0.0 and half > 0.0 and HALFTONE_MIN_BLUR <= radius / half <= HALFTONE_MAX_SPREAD):
         return False
     return halftone_exponent(radius, steps) >= HALFTONE_MIN_EXPONENT
 

@@ -126,8 +126,9 @@ class LdrmLightSettings(bpy.types.PropertyGroup):
             description="Shadow Shell of a light with a radius: an opaque halftone cube that EEVEE draws once a "
                         "frame (about 1.1x a plain light's render time and a fine static grain; cells facing a "
                         "near wall open less, as EEVEE's soft shadow leaks through a shell close to its "
-                        "receiver). Off: the transparent shell, the exact pattern at about 1.5-1.9x. Hard lights "
-                        "always get the transparent one"),
+                        "receiver). Off: the transparent shell, the exact pattern at about 1.5-1.9x. Hard lights, "
+                        "and big lights whose shell must sit close around them (nearby surfaces), always get the "
+                        "transparent one"),
         "eevee_spots": IntProperty(
             name="EEVEE Spots", default=DEFAULT_COUNT, min=8, max=MAX_COUNT, soft_min=32, soft_max=256,
             description="Spot lights that show this light's map in EEVEE (Spot Cluster method). More spots keep "

@@ -7,7 +7,7 @@ import pytest
 from ldrm_addon.cubemap import FACE_NAMES, CubeLayout
 from ldrm_addon.errors import ParameterError
 from ldrm_addon.blackbody import LUMINANCE_REC709
-from ldrm_addon.shell import (BLACK, HALFTONE_EXPONENT, HALFTONE_MIN_BLUR, HALFTONE_RADII,
+from ldrm_addon.shell import (BLACK, HALFTONE_EXPONENT, HALFTONE_MAX_SPREAD, HALFTONE_MIN_BLUR, HALFTONE_RADII,
                               REACH_FLOOR, reference_reach, TWIN_TEXEL_PIXELS, cell_reach, dot_side, film_pixel_radius,
                               halftone_cell_count, halftone_cells, halftone_exponent, near_exponent, reach_blocks,
                               reach_gain, shell_levels, shell_mesh, transmission, twin_resolution_limit,
@@ -227,6 +227,8 @@ def test_halftone_exponent_interpolates_the_table():
 def test_halftone_only_for_lights_whose_penumbra_spans_cells():
     assert uses_halftone(0.06, 0.3) and uses_halftone(0.01, 0.05)
     assert not uses_halftone(0.0, 0.05) and not uses_halftone(HALFTONE_MIN_BLUR * 0.05 * 0.99, 0.05)
+    # a big light in a shell pressed close around it: EEVEE's response there is far from the table's
+    assert uses_halftone(HALFTONE_MAX_SPREAD * 0.3, 0.3) and not uses_halftone(HALFTONE_MAX_SPREAD * 0.3 * 1.01, 0.3)
     assert halftone_cell_count(CubeLayout(16, 1)) == 16 and halftone_cell_count(CubeLayout(1024, 2)) == 64
 
 
