@@ -11,6 +11,8 @@ Pictures (NAME in brackets):
 - [presets]   preset_<key>.png: a 160 x 120, 16-sample thumbnail per fire / light-source preset, and a
               graph of each Quake light style's power over two seconds;
 - [samples]   sample_candle_table.png, sample_campfire.png: the new sample scenes, baked and rendered;
+- [engines]   samples_both_engines.png: each sample scene in Cycles (left, 32 samples) and EEVEE (right, 16
+              samples, after Set Up EEVEE), frame 12;
 - [closeup]   corridor_torch_closeup.png: the sample corridor's near torch, its flame on the handle, close up;
 - [torchwall] torch_flame_wall.png: ``ldrm.add_torch`` 30 cm in front of a grey wall it lights, as the flame's
               render tests measure it (tests/blender/test_flame_render.py), at frame 6.
@@ -274,6 +276,31 @@ def do_samples(out):
         render(scene, os.path.join(out, f"sample_{name}.png"))
 
 
+def do_engines(out):
+    """Each sample scene at frame 12 in Cycles and in EEVEE (after Set Up EEVEE), side by side, one row each."""
+    from ldrm_addon.imageio import read_image, write_image
+
+    rows = []
+    for name in ("torch_corridor", "candle_table", "campfire"):
+        scene = _open_sample(name, f"{name}_engines", bake=True)
+        assert bpy.ops.ldrm.eevee_enable(all_lights=True) == {"FINISHED"}
+        scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = 320, 180, 100
+        scene.render.image_settings.file_format = "PNG"
+        pair = []
+        for engine in ("CYCLES", _ext().compat.EEVEE):
+            scene.render.engine = engine
+            scene.cycles.samples, scene.eevee.taa_render_samples = 32, 16
+            scene.frame_set(12)
+            path = os.path.join(WORK, f"{name}_{engine.lower()}.png")
+            render(scene, path)
+            pair.append(read_image(path)[..., :3])
+        rows.append(np.concatenate([pair[0], np.ones((180, 4, 3), np.float32), pair[1]], axis=1))
+    sheet = np.concatenate([np.concatenate([r, np.ones((4, r.shape[1], 3), np.float32)]) for r in rows])[:-4]
+    path = os.path.join(out, "samples_both_engines.png")
+    write_image(path, sheet.astype(np.float32))
+    print(f"wrote {path} ({os.path.getsize(path) // 1024} KB)")
+
+
 def do_closeup(out):
     scene = _open_sample("torch_corridor", "corridor_closeup", bake=False)
     torch = scene.objects["Torch"]
@@ -322,7 +349,8 @@ def do_torchwall(out):
 
 
 JOBS = {"compare": do_compare, "cubeface": do_cubeface, "flame": do_flame, "report": do_report,
-        "presets": do_presets, "samples": do_samples, "closeup": do_closeup, "torchwall": do_torchwall}
+        "presets": do_presets, "samples": do_samples, "engines": do_engines, "closeup": do_closeup,
+        "torchwall": do_torchwall}
 
 
 def main(argv=None) -> int:
