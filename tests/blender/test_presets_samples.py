@@ -195,3 +195,46 @@ def test_sample_scene_opens_and_bakes(ldrm, tmp_path, name):
     if name == "campfire.blend":  # one fire: three lights, one bake, each light turned another way
         assert len(lights) == 3 and len(baked) == 1
         assert len({tuple(round(a, 3) for a in o.rotation_euler) for o in lights}) == 3
+
+
+# The campfire in EEVEE against Cycles: each engine's LDRM render over its own plain lights' (direct light only,
+# no flames), EEVEE over Cycles. Measured here 0.948 (1.010 / 1.065); with a halftone in its lights' close
+# shells 0.74 (0.791 / 1.065; 0.57 at 16 samples and 4 shadow rays).
+SAMPLE_LEVEL_TOL = 0.15
+
+
+def test_the_campfire_sample_renders_in_eevee_at_cycles_level(ldrm, tmp_path):
+    """The campfire (three 25 cm lights of one fire, their stand-ins' shells pressed close by the logs) is as
+    bright over its plain lights in EEVEE as in Cycles."""
+    from test_eevee import eevee_settings
+
+    bpy.ops.wm.open_mainfile(filepath=os.path.join(ROOT, "sample_blends", "campfire.blend"))
+    scene = bpy.context.scene
+    bh.save_blend(tmp_path / "campfire.blend")  # the bake goes beside the copy
+    scene.frame_start = scene.frame_end = 12
+    lights = ldrm.operators.common.ldrm_light_objects(scene)
+    for obj in lights:
+        obj.data.ldrm.auto_size, obj.data.ldrm.size = False, 16
+        obj.data.ldrm_flame.enabled = False
+    assert bpy.ops.ldrm.bake(all_lights=True) == {"FINISHED"}
+    assert bpy.ops.ldrm.eevee_enable(all_lights=True) == {"FINISHED"}
+    kinds = {o.data.get("ldrm_shell_kind") for o in scene.objects if o.get("ldrm_eevee_shell") == "twin"}
+    assert kinds == {"transparent"}  # radius / half-size 0.83: beyond the halftone's measured response
+    res = (96, 54)
+    level = {}
+    for engine in ("cycles", "eevee"):
+        if engine == "cycles":
+            bh.cycles(scene, res=res, samples=8, bounces=0)
+        else:
+            eevee_settings(scene, res=res, samples=4)
+            scene.eevee.use_raytracing = scene.eevee.use_fast_gi = False  # direct light, as Cycles' 0 bounces
+        on = bh.luminance(bh.render(tmp_path / f"{engine}_ldrm.exr", frame=12))
+        for obj in lights:
+            obj.data.ldrm.enabled = False
+        off = bh.luminance(bh.render(tmp_path / f"{engine}_plain.exr", frame=12))
+        for obj in lights:
+            obj.data.ldrm.enabled = True
+        cap = np.percentile(off, 99.9)  # a few fireflies would decide the means
+        level[engine] = np.minimum(on, cap).mean() / np.minimum(off, cap).mean()
+    print(f"campfire, LDRM over plain lights: Cycles {level['cycles']:.3f}, EEVEE {level['eevee']:.3f}")
+    assert level["eevee"] / level["cycles"] == pytest.approx(1.0, abs=SAMPLE_LEVEL_TOL)
