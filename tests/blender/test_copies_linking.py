@@ -477,6 +477,11 @@ def test_lights_of_one_fire_share_one_bake_in_both_engines(ldrm, tmp_path):
               f"{np.round(_thirds(px['ember', engine]) / _thirds(px['fire there', engine]), 4)}, level "
               f"{np.round(_thirds(px['ember', engine]), 4)}")
         assert diff < SHARED_TOL[engine] and _thirds(px["ember", engine])[2] > 0.05
+    from test_flame_autosize import _draw
+
+    props, text = _draw(ldrm.ui.LDRM_PT_light, ember.data, scene)  # the panel says whose bake it plays
+    assert "share_bake" in props and "Plays the bake of 'Fire'" in text
+    assert "Map: frames 1-1" in text  # the shared bake's status
     # a map attached to the sharing light is its own: it no longer shares the fire's bake
     bh.select_only(ember)
     assert bpy.ops.ldrm.attach(filepath=os.path.join(folder[fire.data], "ldrm_0001.exr")) == {"FINISHED"}
