@@ -304,21 +304,32 @@ def refresh_view(light, scene) -> bool:
     key = view_key(scene, users)
     if all(t.get(VIEW_KEY) == key for t in twins):
         return False
+    apply_view(light, scene, users, twins, helpers.shell_objects(), key)
+    return True
+
+
+def apply_view(light, scene, users, twins: list, parts: list, key: str) -> None:
+    """Fit ``light``'s helpers to the view whose :func:`view_key` is ``key``: the twin light data ``twins`` get its
+    shadow detail (:func:`resolution_limit`), the halftone meshes of ``parts`` (the twin and shell objects) the
+    reach of what they shadow (:func:`set_near`) if ``users`` moved since (not for a camera or resolution change),
+    and their geometry nodes the exponent of the scene's shadow step count (a library's group gets a copy)."""
     limit = resolution_limit(scene, users)
     for t in twins:
         t[LIMIT_KEY], t[VIEW_KEY] = limit, key
         sync_twin(t, light)
     half = next((float(t[HALF_KEY]) for t in twins if HALF_KEY in t), None)
-    for me in helpers.shell_meshes():
-        moved = me.get(NEAR_PLACE) != repr([place(u) for u in users])  # not for a camera or resolution change
-        if me.get(KIND_KEY) == "halftone" and half and moved:  # what its cells shadow moved with the light
+    where = repr([place(u) for u in users])
+    for me in dict.fromkeys(o.data for o in parts if o.type == "MESH"):
+        if me.get(KIND_KEY) == "halftone" and half and me.get(NEAR_PLACE) != where:
             set_near(me, scene, users, half, light.shadow_soft_size)
-    for o in helpers.shell_objects():  # the halftone's response follows the shadow step count
-        for m in o.modifiers:
-            if m.type == "NODES" and m.node_group is not None and halftone.N_OPEN in m.node_group.nodes:
-                halftone.set_exponent(m.node_group, _exponent(light, scene))
-    return True
-
+    exponent = _exponent(light, scene)
+    for m in [m for o in parts for m in o.modifiers if m.type == "NODES" and m.node_group is not None]:
+        group = m.node_group
+        if halftone.N_OPEN not in group.nodes or abs(float(group.get(halftone.EXPONENT_KEY, 0.0)) - exponent) < 1e-9:
+            continue
+        if group.library is not None:  # a library override's: the shot's step count in a group of its own
+            m.node_group = group = group.copy()
+        halftone.set_exponent(group, exponent)
 
 OWN_COPY_OF = "ldrm_own_copy_of"  # on an override's own copy of a library helper's data: what it was copied from
 
@@ -372,24 +383,6 @@ def refresh_override_view(torch, scene) -> bool:
         return any(renewed)
     for o in parts:
         _own_copy(o)
-    limit = resolution_limit(scene, [torch])
-    for t in twins:
-        t.data[LIMIT_KEY], t.data[VIEW_KEY] = limit, key
-        sync_twin(t.data, light)
-    half = next((float(t.data[HALF_KEY]) for t in twins if HALF_KEY in t.data), None)
-    where = repr([place(torch)])
-    for o in parts:
-        me = o.data
-        if o.type == "MESH" and me.get(KIND_KEY) == "halftone" and half and me.get(NEAR_PLACE) != where:
-            set_near(me, scene, [torch], half, light.shadow_soft_size)
-        for m in o.modifiers:
-            group = m.node_group if m.type == "NODES" else None
-            if group is None or halftone.N_OPEN not in group.nodes:
-                continue
-            exponent = _exponent(light, scene)
-            if abs(float(group.get(halftone.EXPONENT_KEY, 0.0)) - exponent) > 1e-9:
-                if group.library is not None:  # the library's group, for its own step count
-                    m.node_group = group = group.copy()
-                halftone.set_exponent(group, exponent)
+    apply_view(light, scene, [torch], list(dict.fromkeys(t.data for t in twins)), parts, key)
     return True
 
