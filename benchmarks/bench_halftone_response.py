@@ -25,16 +25,12 @@ import os
 import sys
 import tempfile
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-ROOT = os.path.dirname(HERE)
-_USER = None
-if "BLENDER_USER_RESOURCES" not in os.environ:
-    _USER = os.environ["BLENDER_USER_RESOURCES"] = tempfile.mkdtemp(prefix="ldrm-response-user-")
-os.environ.setdefault("MESA_SHADER_CACHE_DIR", os.path.join(ROOT, "build", "shader-cache"))
-sys.path.insert(0, os.path.join(ROOT, "scripts"))
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "scripts"))
+from blender_env import BUILD, MODULE, ROOT, bpy, exit_process, install_extension  # noqa: E402
+
+os.environ.setdefault("MESA_SHADER_CACHE_DIR", os.path.join(BUILD, "shader-cache"))
 sys.path.insert(0, os.path.join(ROOT, "tests", "blender"))
 sys.path.insert(0, ROOT)
-from blender_env import MODULE, bpy, exit_process, install_extension  # noqa: E402
 
 import numpy as np  # noqa: E402
 
@@ -182,9 +178,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    code = main()
-    if _USER is not None:
-        import shutil
-
-        shutil.rmtree(_USER, ignore_errors=True)
-    exit_process(code)
+    exit_process(main())
