@@ -55,6 +55,7 @@ Variants (``--variant``) change the shell at run time, without touching the add-
     twin_radius=R            the twin's radius (m) with the halftone shell, for a hard light: the light and its
                              plain render keep radius 0
     k=X                      the halftone's response exponent instead of the fitted one (halftone_exponent)
+    leak=A, floor=G          the near-wall correction's ldrm_addon.shell.REACH_LEAK (1.45) and REACH_FLOOR (0.45)
 
 The baseline (the design as it is) runs first unless ``--no-baseline``. PNGs of every render, tone-mapped and
 side by side (Cycles LDRM | EEVEE plain | EEVEE LDRM, one row per sample count; and the patterns LDRM / plain,
@@ -172,7 +173,8 @@ def eevee_engine(scene, samples):
 # ----- variants: the shell changed at run time ---------------------------------------------------------------
 
 KEYS = {"light": str, "cells": int, "filter": float, "texel": float, "res_scale": float, "rays": int,
-        "steps": int, "jitter": int, "overblur": float, "halftone": int, "twin_radius": float, "k": float}
+        "steps": int, "jitter": int, "overblur": float, "halftone": int, "twin_radius": float, "k": float,
+        "leak": float, "floor": float}
 
 
 def parse_variant(text):
@@ -206,6 +208,10 @@ def patched(opts, scene, obj):
     try:
         if "cells" in opts:
             put(shell, "HALFTONE_MAX_CELLS", opts["cells"])
+        if "leak" in opts:
+            put(shell, "REACH_LEAK", opts["leak"])
+        if "floor" in opts:
+            put(shell, "REACH_FLOOR", opts["floor"])
         if "texel" in opts:
             orig_limit = ev.twin_resolution_limit
             put(ev, "twin_resolution_limit", lambda *a, **kw: orig_limit(*a, **(kw | {"pixels": opts["texel"]})))
@@ -231,14 +237,12 @@ def patched(opts, scene, obj):
                     light.shadow_soft_size = saved_r
 
             put(es, "half_size", half_size)
-            orig_near = es.set_near
-            put(es, "set_near", lambda mesh, scene, users, half, radius: orig_near(mesh, scene, users, half, r))
             # the twin's radius is not the light's on purpose: no re-fit for it
             put(ew, "needs_refit", lambda light, scene=None: False)
         if "k" in opts or r is not None:
             k = opts.get("k")
-            put(es, "_exponent", lambda light, scene: k if k is not None else shell.halftone_exponent(
-                r, scene.eevee.shadow_step_count))
+            put(es, "_exponent", lambda light, scene, half: k if k is not None else shell.halftone_exponent(
+                half, scene.eevee.shadow_step_count))
         twin_keys = {"filter": "shadow_filter_radius", "jitter": "use_shadow_jitter",
                      "overblur": "shadow_jitter_overblur", "twin_radius": "shadow_soft_size"}
         if any(key in opts for key in twin_keys):

@@ -1,11 +1,12 @@
 """Re-measure the halftone shell's response exponent (``ldrm_addon.shell.HALFTONE_EXPONENT``) on this Blender line.
 
-    .venv/blender-5.2/bin/python benchmarks/bench_halftone_response.py [--rows 0.06:6,0.06:16] [--samples 16]
+    .venv/blender-5.2/bin/python benchmarks/bench_halftone_response.py [--rows 0.3:6,0.15:16:0.06] [--samples 16]
         [--rays 1] [--res 48] [--tolerance 0.05]
 
 EEVEE's filtered soft shadow passes about ``x ** k`` of a halftone of open fraction ``x``, and the halftone opens
-each cell to ``tau ** (1 / k)`` (docs/design.md#halftone-response). For each row (light radius in metres and the
-scene's shadow step count; default: every row of the table) this script builds the table's room: the box room
+each cell to ``tau ** (1 / k)`` (docs/design.md#halftone-response). For each row (the shell's half-size in metres,
+the scene's shadow step count and the light's radius, by default a fifth of the half-size; default: every row of
+the table) this script builds the table's room: the box room
 of the render tests (6 x 6 x 3 m, white, the light in its middle, 3 m from the walls and 1.5 m from the floor, the
 camera 10 cm from one wall looking across it), a 1-frame bake, *Set Up EEVEE* (the halftone shell), then opens
 every cell to the same ``x`` (0.5, 0.75, 0.9, and 0.25 with ``--quarter``) by setting the halftone's Power node
@@ -45,23 +46,27 @@ def _ext(name):
     return importlib.import_module(f"{MODULE}.{name}")
 
 
-def _table_rows() -> list[tuple[float, int]]:
+def _table_rows() -> list[tuple[float, int, float]]:
     shell = _ext("ldrm_addon.shell")
-    return [(r, steps) for steps in sorted(shell.HALFTONE_EXPONENT) for r in shell.HALFTONE_RADII]
+    return [(h, steps, h / 5.0) for steps in sorted(shell.HALFTONE_EXPONENT) for h in shell.HALFTONE_HALVES]
 
 
-def _parse_rows(text: str) -> list[tuple[float, int]]:
+def _parse_rows(text: str) -> list[tuple[float, int, float]]:
     rows = []
     for item in filter(None, text.split(",")):
-        radius, _, steps = item.partition(":")
+        parts = item.split(":")
         try:
-            rows.append((float(radius), int(steps or 6)))
-        except ValueError:
-            raise SystemExit(f"--rows: {item!r} is not RADIUS:STEPS, e.g. 0.06:6")
+            half = float(parts[0])
+            rows.append((half, int(parts[1]) if len(parts) > 1 else 6,
+                         float(parts[2]) if len(parts) > 2 else half / 5.0))
+        except (ValueError, IndexError):
+            raise SystemExit(f"--rows: {item!r} is not HALF:STEPS[:RADIUS] in metres, e.g. 0.3:6 or 0.15:6:0.06")
+        if not (half > 0.0 and 0.0 < rows[-1][2] <= half):
+            raise SystemExit(f"--rows: {item!r}: the half-size must be > 0 and the radius > 0 and at most it")
     return rows
 
 
-def _room(folder: str, radius: float, steps: int, args):
+def _room(folder: str, radius: float, steps: int, half: float, args):
     """The box room with a baked LDRM light of ``radius`` set up for EEVEE; (scene, light object, shell)."""
     bpy.ops.wm.read_homefile(use_empty=True)
     scene = bpy.context.scene
@@ -75,16 +80,9 @@ def _room(folder: str, radius: float, steps: int, args):
     scene.eevee.shadow_step_count = steps
     bh.select_only(obj)
     assert bpy.ops.ldrm.bake() == {"FINISHED"}
-    shell_rule = _ext("operators.eevee_shell")
-    saved = shell_rule.SHELL_PER_RADIUS, shell_rule.SHELL_MIN_RADII
-    if args.shell_radii:  # the shell's half-size in light radii instead of the rule's (eevee_shell.half_size)
-        shell_rule.SHELL_PER_RADIUS = shell_rule.SHELL_MIN_RADII = args.shell_radii
-    try:
-        assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
-    finally:
-        shell_rule.SHELL_PER_RADIUS, shell_rule.SHELL_MIN_RADII = saved
+    assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
     shell = next((o for o in obj.children if o.get("ldrm_eevee_shell") == "shell" and o.modifiers), None)
-    if shell is None:  # k below HALFTONE_MIN_EXPONENT (ldrm_addon.shell.uses_halftone): the transparent shell
+    if shell is None:  # no halftone (ldrm_addon.shell.uses_halftone): the transparent shell
         return scene, obj, None
     scene.render.engine = bh.eevee_engine()
     scene.eevee.taa_render_samples = args.samples
@@ -120,9 +118,20 @@ def _mean_luminance(scene, path: str) -> float:
     return float(bh.luminance(bh.render(path)).mean())
 
 
-def measure(radius: float, steps: int, args, folder: str) -> dict | None:
-    """The row's passed fractions and k, or None when the light gets no halftone."""
-    scene, obj, shell = _room(folder, radius, steps, args)
+def measure(radius: float, steps: int, half: float, args, folder: str) -> dict | None:
+    """The row's passed fractions and k, or None when the light gets no halftone. A ``half`` > 0 is the shell's
+    half-size instead of the set-up's rule (``eevee_shell.half_size``)."""
+    shell_rule = _ext("operators.eevee_shell")
+    saved = shell_rule.half_size
+    shell_rule.half_size = lambda light, scene=None, users=(): half
+    try:
+        return _measure(radius, steps, half, args, folder)
+    finally:
+        shell_rule.half_size = saved
+
+
+def _measure(radius: float, steps: int, half: float, args, folder: str) -> dict | None:
+    scene, obj, shell = _room(folder, radius, steps, half, args)
     if shell is None:
         return None
     bh.hide_from_renders(shell)  # (its driver would show it in EEVEE again)
@@ -135,42 +144,42 @@ def measure(radius: float, steps: int, args, folder: str) -> dict | None:
         _open_every_cell(shell, x)
         passed[x] = _mean_luminance(scene, os.path.join(folder, f"x{x}.exr")) / bare
     k = float(np.mean([math.log(passed[x]) / math.log(x) for x in FIT_X]))
-    fitted = _ext("ldrm_addon.shell").halftone_exponent(radius, steps)
+    fitted = _ext("ldrm_addon.shell").halftone_exponent(half, steps)
     return {"radius": radius, "steps": steps, "passed": passed, "k": k, "fitted": fitted}
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--rows", default="", help="RADIUS:STEPS,... (default: every row of HALFTONE_EXPONENT)")
+    ap.add_argument("--rows", default="", help="HALF:STEPS[:RADIUS],... in metres (default: every row of "
+                    "HALFTONE_EXPONENT, the radius a fifth of the half-size)")
     ap.add_argument("--samples", type=int, default=16, help="EEVEE samples (the table: 16)")
     ap.add_argument("--rays", type=int, default=1, help="shadow rays (the table: 1; the response is the same at 4)")
     ap.add_argument("--res", type=int, default=48, help="render size, square")
     ap.add_argument("--quarter", action="store_true", help="also x = 0.25 (not fitted; the table shows some)")
     ap.add_argument("--own-detail", action="store_true",
                     help="the twin at EEVEE's own shadow detail instead of the one its view gives it")
-    ap.add_argument("--shell-radii", type=float, default=0.0,
-                    help="the shell's half-size in light radii (default: the set-up's rule, 5 radii here)")
     ap.add_argument("--tolerance", type=float, default=0.05, help="largest |k measured - k fitted| that agrees")
     args = ap.parse_args(argv)
     install_extension()
     rows = _parse_rows(args.rows) if args.rows else _table_rows()
     print(f"Blender {bpy.app.version_string}, EEVEE {args.samples} samples, {args.rays} shadow ray(s), "
           f"{args.res} x {args.res} px")
-    print("| light radius, shadow steps | " + " | ".join(f"x = {x:g}" for x in ((0.25,) if args.quarter else ())
-                                                        + FIT_X) + " | k | HALFTONE_EXPONENT | agrees |")
+    xs = ((0.25,) if args.quarter else ()) + FIT_X
+    print("| shell half-size, light radius, shadow steps | " + " | ".join(f"x = {x:g}" for x in xs)
+          + " | k | HALFTONE_EXPONENT | agrees |")
     print("|---|" + "---:|" * (len(FIT_X) + (1 if args.quarter else 0) + 3))
     bad = 0
-    for radius, steps in rows:
+    for half, steps, radius in rows:
         with tempfile.TemporaryDirectory(prefix="ldrm-response-") as folder:
-            r = measure(radius, steps, args, folder)
+            r = measure(radius, steps, half, args, folder)
         if r is None:
-            print(f"| {radius * 100:g} cm, {steps} | (no halftone: its k is below HALFTONE_MIN_EXPONENT, so this "
-                  f"light gets the transparent shell) |", flush=True)
+            print(f"| {half * 100:g} cm, {radius * 100:g} cm, {steps} | (no halftone: the light gets the transparent "
+                  f"shell, ldrm_addon.shell.uses_halftone) |", flush=True)
             continue
         ok = abs(r["k"] - r["fitted"]) <= args.tolerance
         bad += not ok
-        print(f"| {radius * 100:g} cm, {steps} | " + " | ".join(f"{v:.3f}" for v in r["passed"].values())
-              + f" | {r['k']:.2f} | {r['fitted']:.2f} | {'yes' if ok else 'NO'} |", flush=True)
+        print(f"| {half * 100:g} cm, {radius * 100:g} cm, {steps} | "
+              + " | ".join(f"{v:.3f}" for v in r["passed"].values()) + f" | {r['k']:.2f} | {r['fitted']:.2f} | {'yes' if ok else 'NO'} |", flush=True)
     if bad:
         print(f"{bad} row(s) differ by more than {args.tolerance}: re-fit the table in docs/design.md "
               f"(### Halftone response) and HALFTONE_EXPONENT from these rows")

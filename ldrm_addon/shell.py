@@ -28,9 +28,9 @@ from .blackbody import LUMINANCE_REC709
 from .cubemap import FACE_BASIS, FACE_NAMES, CubeLayout
 from .errors import ParameterError
 
-__all__ = ["HALFTONE_EXPONENT", "HALFTONE_MAX_CELLS", "HALFTONE_MAX_SPREAD", "HALFTONE_SHADOW_RAYS",
+__all__ = ["HALFTONE_EXPONENT", "HALFTONE_MAX_CELLS", "HALFTONE_SHADOW_RAYS",
            "HALFTONE_VIEWPORT_CELLS", "LEVEL_BOTH", "LEVEL_RENDER", "LEVEL_VIEWPORT", "HALFTONE_MIN_BLUR",
-           "HALFTONE_MIN_EXPONENT", "HALFTONE_RADII",
+           "HALFTONE_MIN_EXPONENT", "HALFTONE_HALVES",
            "REACH_BLOCKS", "REACH_FLOOR", "REACH_LEAK", "TWIN_TEXEL_PIXELS", "ShellLevels",
            "cell_reach", "dot_side", "film_pixel_radius", "halftone_cells", "halftone_cell_count", "halftone_levels",
            "halftone_exponent", "near_exponent", "reach_blocks", "reach_gain", "reference_reach", "shell_levels",
@@ -53,14 +53,6 @@ TWIN_TEXEL_PIXELS = 2.0
 # The light's soft shadow blurs the squares together when it spans several cells: the penumbra seen through the
 # shell spans about radius / half-size (0.2 at the usual 5 radii, 6 cells of a 64-cell face).
 HALFTONE_MIN_BLUR = 0.1   # radius / half-size below this (hard or nearly hard lights): the transparent shell
-# radius / half-size above this (a big light whose shell nearby surfaces press close around it, as the campfire's
-# 25 cm lights between its logs at 1.2 radii): the transparent shell. EEVEE's response through the cells rises
-# with radius / half-size, and HALFTONE_EXPONENT was measured at 0.2 (5 radii). Measured k
-# (benchmarks/bench_halftone_response.py --shell-radii, Blender 5.2, 6 steps) at 0.2 / 0.4 / 0.5 / 0.83:
-# 6 cm 1.51 / 1.78 / 1.84 / 1.88, 25 cm 0.82 (the table's) / 0.96 / 1.18 / 1.58. The campfire sample's halftone
-# rendered at 0.67 of its plain EEVEE light, its transparent shell at 0.98. Up to 0.4 (a torch 30 cm from a wall)
-# the near-wall correction (REACH_LEAK, fitted in that room) takes up the difference.
-HALFTONE_MAX_SPREAD = 0.5
 HALFTONE_MAX_CELLS = 64   # cells per face edge at most (the penumbra spans 6+ of them at radius / half 0.2)
 # The viewport's halftone: a coarser set of cells in the same mesh, like a modifier's viewport level. Playback
 # costs about the number of cells (Blender 5.2, 2 cores: 4.1 ms a light a frame at 64, 1.1 ms at 32), and the
@@ -74,86 +66,87 @@ LEVEL_BOTH, LEVEL_RENDER, LEVEL_VIEWPORT = 0, 1, 2  # a cell's face attribute ``
 # Measured: docs/design.md#halftone-grain; re-measure: benchmarks/bench_eevee_look.py --variant rays=1
 HALFTONE_SHADOW_RAYS = 4
 # Below this exponent (HALFTONE_EXPONENT) EEVEE's response is no power law any more (it passes nearly everything
-# above x = 0.75) and no opening matches it: on the wall the mean comes out 0.78 / 0.38 of Cycles' at 10 / 15 cm
-# and 16 steps, against 0.99-1.02 wherever k >= 0.82. Such lights keep the transparent shell.
+# above x = 0.75) and no opening matches it: on the wall the mean comes out 0.78 / 0.38 of Cycles' in shells of
+# 50 / 75 cm at 16 steps, against 0.99-1.02 wherever k >= 0.82. Such lights keep the transparent shell.
 HALFTONE_MIN_EXPONENT = 0.8
 # EEVEE's filtered soft shadow does not integrate over the light: it marches a few steps of a ray from a point
 # on the light towards the shading point through the shadow map of the light's centre, and a ray that any step
 # finds behind an occluder is shadowed. So a halftone of open fraction x passes about x ** k, not x (in the maps'
-# range x = 0.4-1 one exponent fits within 0.02): k falls with the light's radius (its rays sweep more cells) and
-# with the scene's shadow step count, and does not depend on the shadow's ray count. The halftone is opened to
-# tau ** (1 / k) so that it passes tau (``dot_side``). Jittered soft shadows pass x itself, but redraw every page
-# every sample. At 16 steps and 10-15 cm x ** k fits poorly (HALFTONE_MIN_EXPONENT).
-HALFTONE_RADII = (0.02, 0.03, 0.06, 0.10, 0.15)
+# range x = 0.4-1 one exponent fits within 0.02). k depends on the shell's half-size h, not on the light's radius:
+# at h = 30 cm lights of 6, 10 and 15 cm give k = 1.51, 1.51, 1.52; at 15 cm 2, 3, 6 and 7.5 cm give 1.77-1.79;
+# at 50 cm 6, 10 and 25 cm give 1.15-1.20 (radius / h 0.07-0.5). k falls with h and with the scene's shadow step
+# count, and does not depend on the shadow's ray count. The halftone is opened to tau ** (1 / k) so that it
+# passes tau (``dot_side``). Jittered soft shadows pass x itself, but redraw every page every sample. At 16 steps
+# and h of 50 cm and more x ** k fits poorly (HALFTONE_MIN_EXPONENT).
+HALFTONE_HALVES = (0.10, 0.15, 0.25, 0.30, 0.50, 0.75)  # shell half-size h (m); held below (1.82-1.97 at 5 cm)
 # k = mean of log(passed) / log(x) at x = 0.5, 0.75, 0.9, per shadow step count (6 = EEVEE's default, 16 = Paper
-# Settings MEDIUM / HIGH), one per HALFTONE_RADII. Fitted to the box room's response table (Blender 5.2, EEVEE 16
-# samples, shell at 5 radii), docs/design.md#halftone-response; checked by tests/blender/test_eevee_shell.py
-# (test_soft_light_wall_pattern_matches_cycles_through_the_halftone); re-measure on a Blender line:
-# benchmarks/bench_halftone_response.py (exits 1 where a row no longer agrees).
-HALFTONE_EXPONENT = {6: (1.83, 1.77, 1.54, 1.20, 0.82),
-                     16: (1.63, 1.41, 0.87, 0.40, 0.25)}
+# Settings MEDIUM / HIGH), one per HALFTONE_HALVES, the mean over the lights measured in that shell. Fitted to the
+# box room's response table (Blender 5.2, EEVEE 16 samples, the light 1.5 m from the floor),
+# docs/design.md#halftone-response; checked by
+# tests/blender/test_eevee_shell.py (test_soft_light_wall_pattern_matches_cycles_through_the_halftone); re-measure
+# on a Blender line: benchmarks/bench_halftone_response.py (exits 1 where a row no longer agrees).
+HALFTONE_EXPONENT = {6: (1.83, 1.78, 1.57, 1.52, 1.18, 0.73),
+                     16: (1.62, 1.42, 0.97, 0.80, 0.40, 0.25)}
 
 # A receiver close to the shell sees through it more than its open fraction says: EEVEE's march towards the
 # light has few steps behind a shell that is near the receiver, so a cell of open fraction x passes about
 # x ** (k g) instead of x ** k, with g falling as the receiver's "reach" rho = (receiver distance) / (shell
 # distance) along the ray, measured in the light's cube (max-norm) metric, comes down to 1:
 # g = (1 - A / rho) / (1 - A / F), at most 1 and at least REACH_FLOOR. F is the reach of the nearest receiver in
-# the room the exponent table was fitted to (``reference_reach``: its floor, 1.5 m / h; 5 for the 6 cm torch):
-# the table already holds the leak of every receiver there, so the gain is 1 from F on and that room renders as
-# the table says at every radius. Each cell's opening exponent 1 / k becomes (1 + n) / k with n = 1 / g - 1
+# the room the exponent table was fitted to (``reference_reach``: its floor, 1.5 m / h; 9.6 for a torch 30 cm from
+# a wall): the table already holds the leak of every receiver there, so the gain is 1 from F on and that room
+# renders as the table says at every shell size. Each cell's opening exponent 1 / k becomes (1 + n) / k with n = 1 / g - 1
 # (``near_exponent``), found at set-up (and when the light moves) by one ray per block of cells
 # (``reach_blocks``). The gain's shape was measured at EEVEE's 6 shadow steps for the 6 cm torch; at 16 steps the
 # response depends on the reach everywhere, and the same correction helps there but does not fit it.
 # A: fitted to k(rho) / k(far) on a wall 30 cm from a 6 cm light, within 0.015, docs/design.md#near-wall-correction;
 # checked by tests/blender/test_eevee_shell.py (test_a_wall_near_a_soft_light_is_lit_as_in_cycles).
 REACH_LEAK = 1.45   # A
-REACH_FLOOR = 0.45  # g never below this: below it the response is no power law (cells under x = 0.15 pass nothing)
+# g never below this: below k g = 0.69 for the torch on its wall (k 1.77) the response is no power law (cells under
+# x = 0.15 pass nothing); docs/design.md#reach-floor
+REACH_FLOOR = 0.39
 REACH_BLOCKS = 16   # rays per face edge (a block of cells shares its ray)
-# The exponent table's room: the light this far from its nearest receiver, the floor (m), its shell 5 radii, at
-# least 5 cm, at most the 15 cm light's (the table holds its last radius beyond).
-CALIBRATION_FLOOR = 1.5
-CALIBRATION_SHELL = (5.0, 0.05, 5.0 * HALFTONE_RADII[-1])  # radii, minimum, most (m)
+CALIBRATION_FLOOR = 1.5  # the exponent table's room: the light this far (m) from its nearest receiver, the floor
 
 
-def reference_reach(radius: float) -> float:
-    """The reach F of the nearest receiver in the exponent table's room for a light of ``radius``: its floor's
-    distance over the shell's half-size there (``reach_gain`` is 1 from F on).
+def reference_reach(half: float) -> float:
+    """The reach F of the nearest receiver in the exponent table's room for a shell of half-size ``half``: its
+    floor's distance over ``half`` (``reach_gain`` is 1 from F on).
 
-    >>> round(reference_reach(0.06), 2), round(reference_reach(0.25), 2), round(reference_reach(0.0), 1)
-    (5.0, 2.0, 30.0)
+    >>> round(reference_reach(0.3), 2), round(reference_reach(0.9 * 0.3 / 3 ** 0.5), 2)
+    (5.0, 9.62)
     """
-    if not np.isfinite(radius) or radius < 0.0:
-        raise ParameterError(f"the light radius must be a number >= 0, got {radius!r}")
-    per_radius, least, clip = CALIBRATION_SHELL
-    half = min(max(per_radius * radius, least), clip)
+    if not (np.isfinite(half) and half > 0.0):
+        raise ParameterError(f"the shell's half-size must be a number > 0, got {half!r}")
     return float(CALIBRATION_FLOOR / half)
 
 
-def reach_gain(rho: ArrayLike, radius: float) -> NDArray[np.float64]:
-    """The factor g on the halftone's exponent k for receivers at reach ``rho`` of a light of ``radius`` (see
-    ``REACH_LEAK``): 1 from ``reference_reach(radius)`` on and where nothing was hit (``inf``), falling to
+def reach_gain(rho: ArrayLike, half: float) -> NDArray[np.float64]:
+    """The factor g on the halftone's exponent k for receivers at reach ``rho`` of a shell of half-size ``half``
+    (see ``REACH_LEAK``): 1 from ``reference_reach(half)`` on and where nothing was hit (``inf``), falling to
     ``REACH_FLOOR`` close to the shell.
 
-    >>> reach_gain([1.0, 2.5, 4.0, 5.0, 10.0, np.inf], 0.06).round(3).tolist()
-    [0.45, 0.592, 0.898, 1.0, 1.0, 1.0]
+    >>> reach_gain([1.0, 2.5, 4.0, 5.0, 10.0, np.inf], 0.3).round(3).tolist()
+    [0.39, 0.592, 0.898, 1.0, 1.0, 1.0]
     """
     r = np.asarray(rho, dtype=np.float64)
     if np.any(np.isnan(r)) or np.any(r <= 0.0):
         raise ParameterError("a reach must be a number > 0 (the receiver's distance over the shell's)")
-    far = reference_reach(radius)  # >= 2 > REACH_LEAK for every radius
+    # beyond the table's largest shell the exponent holds its last row, and the reference reach with it (>= 2)
+    far = reference_reach(min(half, HALFTONE_HALVES[-1]))
     g = (1.0 - REACH_LEAK / r) / (1.0 - REACH_LEAK / far)
     return np.clip(g, REACH_FLOOR, 1.0)
 
 
-def near_exponent(rho: ArrayLike, radius: float) -> NDArray[np.float32]:
-    """Per cell ``1 / reach_gain(rho, radius) - 1`` (0 for a far receiver, at most ``1 / REACH_FLOOR - 1``):
+def near_exponent(rho: ArrayLike, half: float) -> NDArray[np.float32]:
+    """Per cell ``1 / reach_gain(rho, half) - 1`` (0 for a far receiver, at most ``1 / REACH_FLOOR - 1``):
     the shell's face attribute ``ldrm_near``; the cell opens to ``tau ** ((1 + near) / k)``. A cell without the
     attribute reads 0: no correction.
 
-    >>> [round(float(v), 4) for v in near_exponent([1.0, 5.0], 0.06)]
-    [1.2222, 0.0]
+    >>> [round(float(v), 4) for v in near_exponent([1.0, 5.0], 0.3)]
+    [1.5641, 0.0]
     """
-    return (1.0 / reach_gain(rho, radius) - 1.0).astype(np.float32)
+    return (1.0 / reach_gain(rho, half) - 1.0).astype(np.float32)
 
 
 def reach_blocks(centres: ArrayLike, blocks: int = REACH_BLOCKS) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
@@ -231,17 +224,16 @@ def shell_mesh(layout: CubeLayout) -> tuple[NDArray[np.float64], NDArray[np.int6
 def uses_halftone(radius: float, half: float, steps: int = 6) -> bool:
     """True when a light of ``radius`` with a shell of half-size ``half`` gets the halftone shell under a scene
     shadow step count of ``steps``: its penumbra through the shell spans at least ``HALFTONE_MIN_BLUR`` of a face's
-    half-width and at most ``HALFTONE_MAX_SPREAD``, and EEVEE's response there is one the halftone can be opened
-    for (``HALFTONE_MIN_EXPONENT``).
+    half-width, and EEVEE's response there is one the halftone can be opened for (``HALFTONE_MIN_EXPONENT``).
 
     >>> uses_halftone(0.06, 0.3), uses_halftone(0.0, 0.05), uses_halftone(0.004, 0.05), uses_halftone(0.1, 0.5, 16)
     (True, False, False, False)
     >>> uses_halftone(0.06, 0.156), uses_halftone(0.25, 0.3)  # a torch 30 cm from a wall; a campfire's light
-    (True, False)
+    (True, True)
     """
-    if not (radius > 0.0 and half > 0.0 and HALFTONE_MIN_BLUR <= radius / half <= HALFTONE_MAX_SPREAD):
+    if not (radius > 0.0 and half > 0.0 and radius / half >= HALFTONE_MIN_BLUR):
         return False
-    return halftone_exponent(radius, steps) >= HALFTONE_MIN_EXPONENT
+    return halftone_exponent(half, steps) >= HALFTONE_MIN_EXPONENT
 
 
 def halftone_cell_count(layout: CubeLayout) -> int:
@@ -271,20 +263,21 @@ def halftone_levels(layout: CubeLayout, seed: int = 0) -> tuple[NDArray[np.float
             np.concatenate([pivot, cpivot]), level)
 
 
-def halftone_exponent(radius: float, steps: int) -> float:
+def halftone_exponent(half: float, steps: int) -> float:
     """The exponent k with which EEVEE's filtered soft shadow passes ``x ** k`` of a halftone of open fraction
-    ``x`` (``HALFTONE_EXPONENT``): interpolated in the light's ``radius`` (held beyond the measured radii) and
-    linearly in the scene's shadow step count between the measured 6 and 16 (held beyond them).
+    ``x`` (``HALFTONE_EXPONENT``) in a shell of half-size ``half``: interpolated in ``half`` (held beyond the
+    measured sizes) and linearly in the scene's shadow step count between the measured 6 and 16 (held beyond
+    them).
 
-    >>> halftone_exponent(0.06, 6), halftone_exponent(1.0, 6)
-    (1.54, 0.82)
-    >>> halftone_exponent(0.06, 64) == halftone_exponent(0.06, 16)
+    >>> halftone_exponent(0.3, 6), halftone_exponent(1.0, 6)
+    (1.52, 0.73)
+    >>> halftone_exponent(0.3, 64) == halftone_exponent(0.3, 16)
     True
     """
-    if not np.isfinite(radius) or radius < 0.0:
-        raise ParameterError(f"the light radius must be a number >= 0, got {radius!r}")
+    if not (np.isfinite(half) and half > 0.0):
+        raise ParameterError(f"the shell's half-size must be a number > 0, got {half!r}")
     rows = sorted(HALFTONE_EXPONENT)
-    k = [float(np.interp(radius, HALFTONE_RADII, HALFTONE_EXPONENT[n])) for n in rows]
+    k = [float(np.interp(half, HALFTONE_HALVES, HALFTONE_EXPONENT[n])) for n in rows]
     return float(np.interp(float(steps), rows, k))
 
 

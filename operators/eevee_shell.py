@@ -53,7 +53,7 @@ SHELL_MIN_RADII = 1.2
 SHELL_MIN = 0.05
 SHELL_MAX = 1.0
 CORNER = 3.0 ** 0.5  # a cube corner is this far out per unit half-size
-NEAR_VERSION = 1  # of ldrm_addon.shell.reach_gain: a halftone whose ldrm_near came from another one is rebuilt
+NEAR_VERSION = 2  # of ldrm_addon.shell.reach_gain: a halftone whose ldrm_near came from another one is rebuilt
 MODIFIER = "LDRM Halftone"  # the halftone shell's geometry nodes modifier
 
 
@@ -145,12 +145,12 @@ def _shell_mesh_data(light, layout: CubeLayout, half: float, halftone_shell: boo
     return me
 
 
-def set_near(mesh, scene, users, half: float, radius: float) -> None:
+def set_near(mesh, scene, users, half: float) -> None:
     """Write the halftone ``mesh``'s face attribute ``ldrm_near`` (``ldrm_addon.shell.near_exponent``): how much
     less each cell opens because its receiver is close to the shell. One ray a block of cells
     (``ldrm_addon.shell.reach_blocks``) from every object using the light, past the light's own children and the
     helpers; with several users a cell takes the largest reach (the least correction) of them. Rays stop at
-    the light's ``reference_reach`` (its ``radius``), beyond which nothing is corrected."""
+    the shell's ``reference_reach``, beyond which nothing is corrected."""
     import mathutils
 
     centres = np.zeros(3 * len(mesh.polygons), dtype=np.float32)
@@ -162,14 +162,14 @@ def set_near(mesh, scene, users, half: float, radius: float) -> None:
     for u in users:
         m = u.matrix_world
         origin, to_local, m3 = m.translation.copy(), m.inverted_safe(), m.to_3x3()
-        far = reference_reach(radius) * CORNER * half * max(abs(v) for v in m.to_scale())
+        far = reference_reach(half) * CORNER * half * max(abs(v) for v in m.to_scale())
         hits = np.full((len(dirs), 3), np.inf)
         for i, d in enumerate(dirs):
             p = first_surface(scene, depsgraph, origin, (m3 @ mathutils.Vector(d)).normalized(), skip, far)
             if p is not None:
                 hits[i] = tuple(to_local @ p)
         rho = np.maximum(rho, cell_reach(hits, half))
-    near = near_exponent(rho, radius)[index] if len(users) else np.zeros(len(index), dtype=np.float32)
+    near = near_exponent(rho, half)[index] if len(users) else np.zeros(len(index), dtype=np.float32)
     attr = mesh.attributes.get(halftone.NEAR_ATTR) or mesh.attributes.new(halftone.NEAR_ATTR, "FLOAT", "FACE")
     attr.data.foreach_set("value", near.astype(np.float32))
     mesh[NEAR_KEY] = NEAR_VERSION
@@ -177,11 +177,11 @@ def set_near(mesh, scene, users, half: float, radius: float) -> None:
     mesh.update()
 
 
-def _exponent(light, scene) -> float:
-    return halftone_exponent(light.shadow_soft_size, scene.eevee.shadow_step_count)
+def _exponent(light, scene, half: float) -> float:
+    return halftone_exponent(half, scene.eevee.shadow_step_count)
 
 
-def _halftone_group(light, scene, peak: float) -> bpy.types.NodeTree:
+def _halftone_group(light, scene, peak: float, half: float) -> bpy.types.NodeTree:
     """The light's halftone geometry nodes group, playing the same file on every frame as its light tree."""
     src = light.ldrm.projection.nodes[projection.N_MAP]
     name = f"{halftone.GROUP} ({light.name})"
@@ -191,7 +191,7 @@ def _halftone_group(light, scene, peak: float) -> bpy.types.NodeTree:
     tree = halftone.ensure_group(existing, light.name)
     tree[halftone.OWNER_KEY] = light.name
     halftone.configure_halftone(tree, src.image, projection.read_projection(light.ldrm.projection),
-                                src.interpolation, peak, _exponent(light, scene))
+                                src.interpolation, peak, _exponent(light, scene, half))
     return tree
 
 
@@ -267,9 +267,9 @@ def build(light, scene, coll, users: list, frames: list[int], rgb: np.ndarray, l
     silence_node_tree(twin)
     mesh = _shell_mesh_data(light, layout, half, soft)
     if soft:
-        set_near(mesh, scene, users, half, light.shadow_soft_size)
+        set_near(mesh, scene, users, half)
     mesh.materials.append(_material(light, lv.peak, soft))
-    group = _halftone_group(light, scene, lv.peak) if soft else None
+    group = _halftone_group(light, scene, lv.peak, half) if soft else None
     for parent in users:
         t = bpy.data.objects.new(f"LDRM EEVEE {parent.name}", twin)
         s = bpy.data.objects.new(f"LDRM Shell {parent.name}", mesh)
@@ -321,8 +321,10 @@ def apply_view(light, scene, users, twins: list, parts: list, key: str) -> None:
     where = repr([place(u) for u in users])
     for me in dict.fromkeys(o.data for o in parts if o.type == "MESH"):
         if me.get(KIND_KEY) == "halftone" and half and me.get(NEAR_PLACE) != where:
-            set_near(me, scene, users, half, light.shadow_soft_size)
-    exponent = _exponent(light, scene)
+            set_near(me, scene, users, half)
+    if not half:
+        return
+    exponent = _exponent(light, scene, half)
     for m in [m for o in parts for m in o.modifiers if m.type == "NODES" and m.node_group is not None]:
         group = m.node_group
         if halftone.N_OPEN not in group.nodes or abs(float(group.get(halftone.EXPONENT_KEY, 0.0)) - exponent) < 1e-9:

@@ -208,12 +208,13 @@ def test_a_soft_light_gets_a_halftone_shell_sized_by_each_frames_map(ldrm, tmp_p
     tx = np.round(uv[:, 0] * layout.width - 0.5).astype(int)  # one cell per texel here (16-texel map)
     ty = np.round((1.0 - uv[:, 1]) * layout.height - 0.5).astype(int)
     got = []
+    half = float(_managed(obj)["twin"].data["ldrm_shell_half"])  # EEVEE's response follows the shell's size
     for frame, path in plan:
         scene.frame_set(frame)
         ev = shell.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
         area = np.empty(len(ev.polygons))
         ev.polygons.foreach_get("area", area)
-        k = halftone_exponent(0.06, scene.eevee.shadow_step_count)
+        k = halftone_exponent(half, scene.eevee.shadow_step_count)
         want = 1.0 - transmission(read_image(path), peak)[ty, tx] ** (1.0 / k)
         # float32 geometry and luminance: 1e-5 of a cell's area
         np.testing.assert_allclose(area / full, want, atol=1e-5)
@@ -236,8 +237,8 @@ def test_a_soft_light_gets_a_halftone_shell_sized_by_each_frames_map(ldrm, tmp_p
     group = shell.modifiers[0].node_group
     scene.eevee.shadow_step_count = 16
     assert ldrm.operators.eevee_shell.refresh_view(obj.data, scene)
-    assert group["ldrm_exponent"] == pytest.approx(halftone_exponent(0.06, 16))
-    assert halftone_exponent(0.06, 16) != pytest.approx(halftone_exponent(0.06, 6))
+    assert group["ldrm_exponent"] == pytest.approx(halftone_exponent(half, 16))
+    assert halftone_exponent(half, 16) != pytest.approx(halftone_exponent(half, 6))
     assert bpy.ops.ldrm.eevee_disable() == {"FINISHED"}
     assert _counts() | {"meshes": len(bpy.data.meshes)} == before
     assert scene.eevee.shadow_ray_count == 1  # no halftone left: the scene's own ray count back
@@ -689,7 +690,7 @@ def test_cells_towards_a_near_wall_open_less_and_follow_the_light(ldrm, tmp_path
     tau = transmission(img, peak)
     tau_c = ((1 - fx) * (1 - fy) * tau[y0, x0] + fx * (1 - fy) * tau[y0, x0 + 1] + (1 - fx) * fy * tau[y0 + 1, x0]
              + fx * fy * tau[y0 + 1, x0 + 1])
-    k = halftone_exponent(0.06, scene.eevee.shadow_step_count)
+    k = halftone_exponent(half, scene.eevee.shadow_step_count)
     ev = shell.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
     area = np.empty(len(ev.polygons))
     ev.polygons.foreach_get("area", area)
@@ -701,7 +702,7 @@ def test_cells_towards_a_near_wall_open_less_and_follow_the_light(ldrm, tmp_path
     assert ldrm.operators.eevee_shell.refresh_view(obj.data, scene)
     me.attributes["ldrm_near"].data.foreach_get("value", near)
     assert near[to_wall].max() == 0.0
-    assert near.max() < 0.1  # the floor and ceiling are 1.5 m away: reach 9.5
+    assert near.max() < 0.1  # the floor and ceiling are 1.5 m away: reach 9.6, this shell's reference reach
 
 
 def test_a_wall_near_a_soft_light_is_lit_as_in_cycles(ldrm, tmp_path):

@@ -198,8 +198,8 @@ def test_sample_scene_opens_and_bakes(ldrm, tmp_path, name):
 
 
 # The campfire in EEVEE against Cycles: each engine's LDRM render over its own plain lights' (direct light only,
-# no flames), EEVEE over Cycles. Measured here 0.948 (1.010 / 1.065); with a halftone in its lights' close
-# shells 0.74 (0.791 / 1.065; 0.57 at 16 samples and 4 shadow rays).
+# no flames), EEVEE over Cycles. Measured here 1.032 (1.099 / 1.065) with the halftone in its lights' close
+# shells; 0.948 with the transparent shell, 0.74 with the halftone opened for the lights' radius, not their shells.
 SAMPLE_LEVEL_TOL = 0.15
 
 
@@ -219,7 +219,7 @@ def test_the_campfire_sample_renders_in_eevee_at_cycles_level(ldrm, tmp_path):
     assert bpy.ops.ldrm.bake(all_lights=True) == {"FINISHED"}
     assert bpy.ops.ldrm.eevee_enable(all_lights=True) == {"FINISHED"}
     kinds = {o.data.get("ldrm_shell_kind") for o in scene.objects if o.get("ldrm_eevee_shell") == "twin"}
-    assert kinds == {"transparent"}  # radius / half-size 0.83: beyond the halftone's measured response
+    assert kinds == {"halftone"}  # radius / half-size 0.83: the response follows the 30 cm shell
     res = (96, 54)
     level = {}
     for engine in ("cycles", "eevee"):

@@ -7,7 +7,7 @@ import pytest
 from ldrm_addon.cubemap import FACE_NAMES, CubeLayout
 from ldrm_addon.errors import ParameterError
 from ldrm_addon.blackbody import LUMINANCE_REC709
-from ldrm_addon.shell import (BLACK, HALFTONE_EXPONENT, HALFTONE_MAX_SPREAD, HALFTONE_MIN_BLUR, HALFTONE_RADII,
+from ldrm_addon.shell import (BLACK, HALFTONE_EXPONENT, HALFTONE_HALVES, HALFTONE_MIN_BLUR, HALFTONE_MIN_EXPONENT,
                               REACH_FLOOR, reference_reach, TWIN_TEXEL_PIXELS, cell_reach, dot_side, film_pixel_radius,
                               halftone_cell_count, halftone_cells, halftone_exponent, near_exponent, reach_blocks,
                               reach_gain, shell_levels, shell_mesh, transmission, twin_resolution_limit,
@@ -181,8 +181,8 @@ def test_dot_side_opens_the_cell_so_that_eevee_passes_tau(k):
 
 
 def _response_table():
-    """The halftone response measured in EEVEE (docs/design.md#halftone-response): {(radius m, steps): passed at
-    x = 0.5, 0.75, 0.9}, for the one-ray rows."""
+    """The halftone response measured in EEVEE (docs/design.md#halftone-response): {(shell half-size m, steps):
+    [passed at x = 0.5, 0.75, 0.9, ...]}, for the one-ray rows (several lights of one shell size: several rows)."""
     import os
     import re
 
@@ -190,8 +190,10 @@ def _response_table():
                        "design.md")
     text = open(doc, encoding="utf-8").read().split("### Halftone response", 1)[1].split("###", 1)[0]
     rows = {}
-    for m in re.finditer(r"^\| (\d+) cm, (\d+)(?: \([^)]*\))? \| [^|]* \| ([\d.]+) \| ([\d.]+) \| ([\d.]+) \|", text, re.M):
-        rows[int(m.group(1)) / 100.0, int(m.group(2))] = tuple(float(m.group(k)) for k in (3, 4, 5))
+    row = r"^\| (\d+) cm, [\d.]+ cm, (\d+)(?: \([^)]*\))? \| [^|]* \| ([\d.]+) \| ([\d.]+) \| ([\d.]+) \|"
+    for m in re.finditer(row, text, re.M):
+        rows.setdefault((int(m.group(1)) / 100.0, int(m.group(2))), []).append(
+            tuple(float(m.group(k)) for k in (3, 4, 5)))
     return rows
 
 
@@ -199,36 +201,41 @@ def test_halftone_exponent_is_fitted_to_the_documented_response():
     """Each exponent is k = mean(log(passed) / log(x)) at x = 0.5, 0.75, 0.9 of its measured row (within the
     fit's rounding): the table and the constant cannot drift apart."""
     rows = _response_table()
-    assert len(rows) >= 8, f"the response table in docs/design.md was not found: {rows}"
-    for (radius, steps), passed in rows.items():
-        k = float(np.mean(np.log(passed) / np.log([0.5, 0.75, 0.9])))
-        assert halftone_exponent(radius, steps) == pytest.approx(k, abs=0.02), (radius, steps)
+    assert set(rows) >= {(h, n) for h in HALFTONE_HALVES for n in HALFTONE_EXPONENT if (h, n) != (0.75, 16)}, rows
+    for (half, steps), measured in rows.items():
+        for passed in measured:  # every light measured in a shell of this size: k follows the shell, not the light
+            k = float(np.mean(np.log(passed) / np.log([0.5, 0.75, 0.9])))
+            assert halftone_exponent(half, steps) == pytest.approx(k, abs=0.05), (half, steps, passed)
 
 
 def test_halftone_exponent_interpolates_the_table():
     for row, ks in HALFTONE_EXPONENT.items():
-        assert len(ks) == len(HALFTONE_RADII)
-        for r, k in zip(HALFTONE_RADII, ks):
-            assert halftone_exponent(r, row) == pytest.approx(k)
-    # interpolated between radii and step counts, held beyond them
+        assert len(ks) == len(HALFTONE_HALVES)
+        for h, k in zip(HALFTONE_HALVES, ks):
+            assert halftone_exponent(h, row) == pytest.approx(k)
+    # interpolated between shell sizes and step counts, held beyond them
     lo, hi = sorted(HALFTONE_EXPONENT)[0], sorted(HALFTONE_EXPONENT)[-1]
-    mid = halftone_exponent(0.045, lo)
+    mid = halftone_exponent(0.2, lo)
     assert min(HALFTONE_EXPONENT[lo][1:3]) <= mid <= max(HALFTONE_EXPONENT[lo][1:3])
-    assert halftone_exponent(0.0, lo) == HALFTONE_EXPONENT[lo][0]
+    assert halftone_exponent(0.01, lo) == HALFTONE_EXPONENT[lo][0]
     assert halftone_exponent(5.0, hi) == HALFTONE_EXPONENT[hi][-1]
-    assert halftone_exponent(0.06, 1) == halftone_exponent(0.06, lo)
-    assert halftone_exponent(0.06, (lo + hi) // 2) == pytest.approx(
-        np.interp((lo + hi) // 2, [lo, hi], [halftone_exponent(0.06, lo), halftone_exponent(0.06, hi)]))
-    for bad in (-0.01, np.nan):
-        with pytest.raises(ParameterError, match="radius must be a number"):
+    assert halftone_exponent(0.3, 1) == halftone_exponent(0.3, lo)
+    assert halftone_exponent(0.3, (lo + hi) // 2) == pytest.approx(
+        np.interp((lo + hi) // 2, [lo, hi], [halftone_exponent(0.3, lo), halftone_exponent(0.3, hi)]))
+    for bad in (0.0, -0.01, np.nan, np.inf):
+        with pytest.raises(ParameterError, match="half-size must be a number"):
             halftone_exponent(bad, 6)
 
 
 def test_halftone_only_for_lights_whose_penumbra_spans_cells():
     assert uses_halftone(0.06, 0.3) and uses_halftone(0.01, 0.05)
     assert not uses_halftone(0.0, 0.05) and not uses_halftone(HALFTONE_MIN_BLUR * 0.05 * 0.99, 0.05)
-    # a big light in a shell pressed close around it: EEVEE's response there is far from the table's
-    assert uses_halftone(HALFTONE_MAX_SPREAD * 0.3, 0.3) and not uses_halftone(HALFTONE_MAX_SPREAD * 0.3 * 1.01, 0.3)
+    # the response follows the shell's size, so a big light in a shell pressed close around it (a campfire's
+    # 25 cm light at 1.2 radii) opens its cells as a small light in the same shell does
+    assert uses_halftone(0.25, 0.3) and halftone_exponent(0.3, 6) == HALFTONE_EXPONENT[6][HALFTONE_HALVES.index(0.3)]
+    # a shell so big that EEVEE's response is no power law: the transparent shell
+    big = HALFTONE_HALVES[-1]
+    assert halftone_exponent(big, 6) < HALFTONE_MIN_EXPONENT and not uses_halftone(0.2 * big, big)
     assert halftone_cell_count(CubeLayout(16, 1)) == 16 and halftone_cell_count(CubeLayout(1024, 2)) == 64
 
 
@@ -239,46 +246,45 @@ def test_halftone_cells_refuse_a_bad_count(cells):
 
 
 # k(rho) / k(rho = 10) fitted to what a uniform halftone passed on a wall 30 cm from a 6 cm light (6 steps;
-# docs/design.md#near-wall-correction); the gain is that relative to its value at the light's reference reach,
-# above its floor, 1 beyond.
+# docs/design.md#near-wall-correction); the gain is that relative to its value at the shell's reference reach,
+# above its floor, 1 beyond. The shell there is clipped by the wall to 0.9 x 30 cm / sqrt 3.
 MEASURED_GAIN = {2.15: 0.39, 2.5: 0.50, 3.0: 0.61, 3.65: 0.71, 4.5: 0.80, 5.75: 0.89, 7.5: 0.93, 10.0: 1.0}
-TORCH = 0.06
+WALL_SHELL = 0.9 * 0.3 / 3.0 ** 0.5
 
 
 def test_reach_gain_follows_the_measured_leak_and_stays_bounded():
     rho = np.array(sorted(MEASURED_GAIN))
-    g = reach_gain(rho, TORCH)
+    g = reach_gain(rho, WALL_SHELL)
     measured = np.array([MEASURED_GAIN[r] for r in rho])
-    at_far = np.interp(reference_reach(TORCH), rho, measured)
+    at_far = np.interp(reference_reach(WALL_SHELL), rho, measured)
     want = np.clip(measured / at_far, REACH_FLOOR, 1.0)
     np.testing.assert_allclose(g, want, atol=0.03)
-    for radius in (0.0, 0.01, 0.06, 0.15, 0.25, 2.0):
-        far = reference_reach(radius)
-        dense = reach_gain(np.geomspace(1e-3, 1e3, 2001), radius)
+    for half in (0.05, 0.1, 0.156, 0.3, 0.75, 1.0):
+        far = reference_reach(min(half, HALFTONE_HALVES[-1]))  # held beyond the table's largest shell
+        dense = reach_gain(np.geomspace(1e-3, 1e3, 2001), half)
         assert np.all(np.diff(dense) >= 0.0)  # a farther receiver is never corrected more
         assert dense.min() == REACH_FLOOR and dense.max() == 1.0
-        assert np.all(reach_gain([far, 2 * far, np.inf], radius) == 1.0)
-        n = near_exponent([1e-3, 2.0, 4.0, far, np.inf], radius)
+        assert np.all(reach_gain([far, 2 * far, np.inf], half) == 1.0)
+        n = near_exponent([1e-3, 1.2, 1.4, far, np.inf], half)
         assert n.dtype == np.float32 and np.all(np.isfinite(n))
-        np.testing.assert_allclose(n, 1.0 / reach_gain([1e-3, 2.0, 4.0, far, np.inf], radius) - 1.0, rtol=1e-6)
+        np.testing.assert_allclose(n, 1.0 / reach_gain([1e-3, 1.2, 1.4, far, np.inf], half) - 1.0, rtol=1e-6)
         assert n[0] == pytest.approx(1.0 / REACH_FLOOR - 1.0) and n[-1] == n[-2] == 0.0
 
 
 def test_the_reference_reach_is_the_exponent_tables_room():
-    # the room's nearest receiver: the floor 1.5 m away; the shell 5 radii (at least 5 cm, at most 15 cm's)
-    assert reference_reach(0.06) == pytest.approx(1.5 / 0.30)
-    assert reference_reach(0.005) == pytest.approx(1.5 / 0.05)
-    assert reference_reach(0.25) == reference_reach(1.0) == pytest.approx(1.5 / 0.75)
-    assert reference_reach(0.06) > reference_reach(0.10) > reference_reach(0.15)
-    for bad in (-0.1, np.nan, np.inf):
-        with pytest.raises(ParameterError, match="radius"):
+    # the room's nearest receiver: the floor 1.5 m from the light, in shell half-sizes
+    assert reference_reach(0.3) == pytest.approx(1.5 / 0.3)
+    assert reference_reach(0.05) == pytest.approx(30.0)
+    assert reference_reach(WALL_SHELL) == pytest.approx(9.62, abs=0.01)
+    for bad in (0.0, -0.1, np.nan, np.inf):
+        with pytest.raises(ParameterError, match="half-size"):
             reference_reach(bad)
 
 
 @pytest.mark.parametrize("bad", [0.0, -1.0, np.nan])
 def test_reach_gain_refuses_a_reach_that_is_not_positive(bad):
     with pytest.raises(ParameterError, match="reach"):
-        reach_gain([2.0, bad], TORCH)
+        reach_gain([2.0, bad], WALL_SHELL)
 
 
 def test_reach_is_the_ratio_of_distances_along_the_ray():
