@@ -599,12 +599,12 @@ def test_the_view_key_does_not_change_with_the_frame_but_with_the_animation(ldrm
 # A wall-mounted soft light: the shell is clipped to 0.9 / sqrt 3 of the distance to the wall, so the wall is 1.9
 # shell sizes away, where EEVEE's soft shadow leaks through the halftone; the cells towards it open less
 # (ldrm_addon.shell.reach_gain). Measured at 240 x 180 with 32 samples, the wall's level within 3.3 shell sizes
-# of the light over its level at 6.5-12 (each engine's LDRM render divided by its plain light's): Cycles 0.996,
-# EEVEE 1.072 with the correction, 1.280 without it. The test renders 192 x 144 at one EEVEE sample: the levels
-# are means over hundreds of pixels, so pixels average the soft shadow's grain as samples do, and an EEVEE sample
-# costs the same at any size here (software GL: 1.2 CPU s a sample on 5.2, 3 on 5.3). Measured 1.001, 1.092-1.094,
-# 1.303 on 4.5, 5.2 and 5.3 (96 x 72 at 8 samples: 0.999, 1.077-1.085, 1.292-1.306; at 4: 1.072-1.094), in 6
-# instead of 36 CPU s of EEVEE render on 5.2. Cycles (no grain left in a level at 4 samples) the same size.
+# of the light over its level at 6.5-12 (each engine's LDRM render divided by its plain light's): Cycles 1.001,
+# EEVEE 1.024 with the correction. The test renders 192 x 144 at one EEVEE sample: the levels are means over
+# hundreds of pixels, so pixels average the soft shadow's grain as samples do, and an EEVEE sample costs the same
+# at any size here (software GL: 1.2 CPU s a sample on 5.2, 3 on 5.3). Measured on 5.2: Cycles 1.001, EEVEE
+# 1.032, without the correction 1.254, in 6 instead of 36 CPU s of EEVEE render. Cycles (no grain left in a level
+# at 4 samples) the same size.
 NEAR_WALL_TOL = 0.15
 NEAR_WALL_SAMPLES = 1
 NEAR_WALL_RES = (192, 144)
