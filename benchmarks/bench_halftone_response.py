@@ -179,7 +179,8 @@ def main(argv=None) -> int:
         ok = abs(r["k"] - r["fitted"]) <= args.tolerance
         bad += not ok
         print(f"| {half * 100:g} cm, {radius * 100:g} cm, {steps} | "
-              + " | ".join(f"{v:.3f}" for v in r["passed"].values()) + f" | {r['k']:.2f} | {r['fitted']:.2f} | {'yes' if ok else 'NO'} |", flush=True)
+              + " | ".join(f"{v:.3f}" for v in r["passed"].values())
+              + f" | {r['k']:.2f} | {r['fitted']:.2f} | {'yes' if ok else 'NO'} |", flush=True)
     if bad:
         print(f"{bad} row(s) differ by more than {args.tolerance}: re-fit the table in docs/design.md "
               f"(### Halftone response) and HALFTONE_EXPONENT from these rows")

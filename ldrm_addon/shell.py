@@ -95,12 +95,13 @@ HALFTONE_EXPONENT = {6: (1.83, 1.78, 1.57, 1.52, 1.18, 0.73),
 # g = (1 - A / rho) / (1 - A / F), at most 1 and at least REACH_FLOOR. F is the reach of the nearest receiver in
 # the room the exponent table was fitted to (``reference_reach``: its floor, 1.5 m / h; 9.6 for a torch 30 cm from
 # a wall): the table already holds the leak of every receiver there, so the gain is 1 from F on and that room
-# renders as the table says at every shell size. Each cell's opening exponent 1 / k becomes (1 + n) / k with n = 1 / g - 1
-# (``near_exponent``), found at set-up (and when the light moves) by one ray per block of cells
+# renders as the table says at every shell size. Each cell's opening exponent 1 / k becomes (1 + n) / k with
+# n = 1 / g - 1 (``near_exponent``), found at set-up (and when the light moves) by one ray per block of cells
 # (``reach_blocks``). The gain's shape was measured at EEVEE's 6 shadow steps for the 6 cm torch; at 16 steps the
 # response depends on the reach everywhere, and the same correction helps there but does not fit it.
 # A: fitted to k(rho) / k(far) on a wall 30 cm from a 6 cm light, within 0.015, docs/design.md#near-wall-correction;
-# checked by tests/blender/test_eevee_shell.py (test_a_wall_near_a_soft_light_is_lit_as_in_cycles).
+# checked by tests/blender/test_eevee_shell.py (test_a_wall_near_a_soft_light_is_lit_as_in_cycles); re-measure on a
+# Blender line: benchmarks/bench_near_wall.py --fit (exits 1 where the wall or the fitted A no longer agrees).
 REACH_LEAK = 1.45   # A
 # g never below this: below k g = 0.69 for the torch on its wall (k 1.77) the response is no power law (cells under
 # x = 0.15 pass nothing); docs/design.md#reach-floor
