@@ -120,14 +120,17 @@ def _mean_luminance(scene, path: str) -> float:
 
 def measure(radius: float, steps: int, half: float, args, folder: str) -> dict | None:
     """The row's passed fractions and k, or None when the light gets no halftone. A ``half`` > 0 is the shell's
-    half-size instead of the set-up's rule (``eevee_shell.half_size``)."""
+    half-size instead of the set-up's rule (``eevee_shell.half_size``), always with the halftone."""
     shell_rule = _ext("operators.eevee_shell")
-    saved = shell_rule.half_size
+    saved = shell_rule.half_size, shell_rule.wants_halftone
     shell_rule.half_size = lambda light, scene=None, users=(): half
+    # the halftone also where the set-up gives the transparent shell (a k under HALFTONE_MIN_EXPONENT): the
+    # table's rows there are what decides it
+    shell_rule.wants_halftone = lambda light, scene, half: True
     try:
         return _measure(radius, steps, half, args, folder)
     finally:
-        shell_rule.half_size = saved
+        shell_rule.half_size, shell_rule.wants_halftone = saved
 
 
 def _measure(radius: float, steps: int, half: float, args, folder: str) -> dict | None:
