@@ -19,6 +19,7 @@ perspective-correct interpolation of the corner UVs reproduces it at every point
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,7 +31,7 @@ from .errors import ParameterError
 
 __all__ = ["HALFTONE_EXPONENT", "HALFTONE_MAX_CELLS", "HALFTONE_SHADOW_RAYS",
            "HALFTONE_VIEWPORT_CELLS", "LEVEL_BOTH", "LEVEL_RENDER", "LEVEL_VIEWPORT", "HALFTONE_MIN_BLUR",
-           "HALFTONE_MIN_EXPONENT", "HALFTONE_HALVES",
+           "HALFTONE_MIN_EXPONENT", "HALFTONE_HALVES", "HALFTONE_PENUMBRA_CELLS",
            "REACH_BLOCKS", "REACH_FLOOR", "REACH_LEAK", "TWIN_TEXEL_PIXELS", "ShellLevels",
            "cell_reach", "dot_side", "film_pixel_radius", "halftone_cells", "halftone_cell_count", "halftone_levels",
            "halftone_exponent", "near_exponent", "reach_blocks", "reach_gain", "reference_reach", "shell_levels",
@@ -54,6 +55,11 @@ TWIN_TEXEL_PIXELS = 2.0
 # shell spans about radius / half-size (0.2 at the usual 5 radii, 6 cells of a 64-cell face).
 HALFTONE_MIN_BLUR = 0.1   # radius / half-size below this (hard or nearly hard lights): the transparent shell
 HALFTONE_MAX_CELLS = 64   # cells per face edge at most (the penumbra spans 6+ of them at radius / half 0.2)
+# Cells the penumbra should span (the torch's 6 cm light in its 30 cm shell: 0.2 x 32 = 6.4 of 64): a face edge
+# gets at least 2 x this / (radius / half) cells, more than its map's texels where the map is coarse. With one
+# cell per texel a calm map's 16 texels left a 2 cm light in a 10 cm shell 1.6 cells a penumbra, and its wall
+# showed the squares as dark spots.
+HALFTONE_PENUMBRA_CELLS = 6
 # The viewport's halftone: a coarser set of cells in the same mesh, like a modifier's viewport level. Playback
 # costs about the number of cells (Blender 5.2, 2 cores: 4.1 ms a light a frame at 64, 1.1 ms at 32), and the
 # viewport's shadow keeps the light's mean and pattern with a coarser mottle (3 cells a penumbra at 5 radii).
@@ -237,14 +243,26 @@ def uses_halftone(radius: float, half: float, steps: int = 6) -> bool:
     return halftone_exponent(half, steps) >= HALFTONE_MIN_EXPONENT
 
 
-def halftone_cell_count(layout: CubeLayout) -> int:
-    """Cells along a face edge: one per map texel, at most ``HALFTONE_MAX_CELLS``."""
-    return int(min(layout.size, HALFTONE_MAX_CELLS))
+def halftone_cell_count(layout: CubeLayout, spread: float = 0.0) -> int:
+    """Cells along a face edge: one per map texel, and at least so many that the light's penumbra through the
+    shell (``spread`` = radius / half-size, of a face's half-width) spans ``HALFTONE_PENUMBRA_CELLS`` of them; at
+    most ``HALFTONE_MAX_CELLS``.
+
+    >>> halftone_cell_count(CubeLayout(16, 1)), halftone_cell_count(CubeLayout(16, 1), 0.2)
+    (16, 60)
+    >>> halftone_cell_count(CubeLayout(40, 1), 0.385), halftone_cell_count(CubeLayout(16, 1), 0.1)
+    (40, 64)
+    """
+    if not (np.isfinite(spread) and spread >= 0.0):
+        raise ParameterError(f"the penumbra's spread must be a number >= 0, got {spread!r}")
+    cells = layout.size
+    if spread > 0.0:
+        cells = max(cells, math.ceil(2.0 * HALFTONE_PENUMBRA_CELLS / spread - 1e-9))
+    return int(min(cells, HALFTONE_MAX_CELLS))
 
 
-def halftone_levels(layout: CubeLayout, seed: int = 0) -> tuple[NDArray[np.float64], NDArray[np.int64],
-                                                                 NDArray[np.float64], NDArray[np.float64],
-                                                                 NDArray[np.int8]]:
+def halftone_levels(layout: CubeLayout, seed: int = 0, spread: float = 0.0) -> tuple[
+        NDArray[np.float64], NDArray[np.int64], NDArray[np.float64], NDArray[np.float64], NDArray[np.int8]]:
     """The halftone shell's cells for renders and for the viewport in one mesh: :func:`halftone_cells` of
     ``halftone_cell_count`` cells a face edge, then, where that is finer than ``HALFTONE_VIEWPORT_CELLS``, those
     coarser cells. Returns vertices, quads, UVs and pivots as :func:`halftone_cells` does and each cell's level:
@@ -253,7 +271,7 @@ def halftone_levels(layout: CubeLayout, seed: int = 0) -> tuple[NDArray[np.float
     >>> [np.bincount(halftone_levels(CubeLayout(n, 1))[4], minlength=3).tolist() for n in (16, 64)]
     [[1536, 0, 0], [0, 24576, 6144]]
     """
-    fine = halftone_cell_count(layout)
+    fine = halftone_cell_count(layout, spread)
     coarse = min(fine, HALFTONE_VIEWPORT_CELLS)
     v, q, uv, pivot = halftone_cells(layout, fine, seed)
     if coarse == fine:

@@ -120,7 +120,7 @@ def _shell_mesh_data(light, layout: CubeLayout, half: float, halftone_shell: boo
     name = f"LDRM Shell {light.name}"
     me = bpy.data.meshes.new(name)
     if halftone_shell:  # separate cell quads with their atlas UV and pivot (node_groups/halftone.py sizes them)
-        v, q, uv, pivot, level = halftone_levels(layout)
+        v, q, uv, pivot, level = halftone_levels(layout, spread=light.shadow_soft_size / half)
         me.vertices.add(len(v))
         me.vertices.foreach_set("co", (v * half).astype(np.float32).ravel())
         me.loops.add(q.size)

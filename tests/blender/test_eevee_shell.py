@@ -42,6 +42,16 @@ def _managed(obj):
     return {o.get("ldrm_eevee_shell"): o for o in obj.children if "ldrm_eevee_shell" in o}
 
 
+def _at_cell_centres(tau, uv, layout):
+    """``tau`` (the atlas) at each cell's UV centre as the halftone's Linear image lookup reads it: the 2 x 2
+    texels around it (the atlas border holds the neighbouring face, so no lookup leaves the image)."""
+    x, y = uv[:, 0] * layout.width - 0.5, (1.0 - uv[:, 1]) * layout.height - 0.5
+    x0, y0 = np.floor(x).astype(int), np.floor(y).astype(int)
+    fx, fy = x - x0, y - y0
+    return ((1 - fx) * (1 - fy) * tau[y0, x0] + fx * (1 - fy) * tau[y0, x0 + 1] + (1 - fx) * fy * tau[y0 + 1, x0]
+            + fx * fy * tau[y0 + 1, x0 + 1])
+
+
 def _in_viewport(me):
     """Which of the halftone mesh ``me``'s cells the viewport draws (ldrm_addon.shell.halftone_levels), in the
     order its evaluated mesh keeps them."""
@@ -205,8 +215,11 @@ def test_a_soft_light_gets_a_halftone_shell_sized_by_each_frames_map(ldrm, tmp_p
     uv = np.empty(3 * n, dtype=np.float32)
     me.attributes["ldrm_uv"].data.foreach_get("vector", uv)
     uv = uv.reshape(n, 3)
-    tx = np.round(uv[:, 0] * layout.width - 0.5).astype(int)  # one cell per texel here (16-texel map)
-    ty = np.round((1.0 - uv[:, 1]) * layout.height - 0.5).astype(int)
+    # a 16-texel map: 60 cells a face edge in renders, so that the 6 cm light's penumbra through its 30 cm shell
+    # spans 6; the viewport's 32 (what this depsgraph evaluates)
+    shown = _in_viewport(me)
+    assert len(me.polygons) == 6 * 60 * 60 + 6 * 32 * 32 and shown.sum() == 6 * 32 * 32
+    full, uv = full[shown], uv[shown]
     got = []
     half = float(_managed(obj)["twin"].data["ldrm_shell_half"])  # EEVEE's response follows the shell's size
     for frame, path in plan:
@@ -215,7 +228,7 @@ def test_a_soft_light_gets_a_halftone_shell_sized_by_each_frames_map(ldrm, tmp_p
         area = np.empty(len(ev.polygons))
         ev.polygons.foreach_get("area", area)
         k = halftone_exponent(half, scene.eevee.shadow_step_count)
-        want = 1.0 - transmission(read_image(path), peak)[ty, tx] ** (1.0 / k)
+        want = 1.0 - _at_cell_centres(transmission(read_image(path), peak), uv, layout) ** (1.0 / k)
         # float32 geometry and luminance: 1e-5 of a cell's area
         np.testing.assert_allclose(area / full, want, atol=1e-5)
         got.append(area / full)
@@ -682,14 +695,7 @@ def test_cells_towards_a_near_wall_open_less_and_follow_the_light(ldrm, tmp_path
     uv = np.empty(3 * n, dtype=np.float32)
     me.attributes["ldrm_uv"].data.foreach_get("vector", uv)
     uv = uv.reshape(n, 3)
-    img = read_image(plan[0][1])
-    # sample the cell centre's texel pair as Linear interpolation does (cells < texels here: read the 2 x 2)
-    x, y = uv[:, 0] * layout.width - 0.5, (1.0 - uv[:, 1]) * layout.height - 0.5
-    x0, y0 = np.floor(x).astype(int), np.floor(y).astype(int)
-    fx, fy = x - x0, y - y0
-    tau = transmission(img, peak)
-    tau_c = ((1 - fx) * (1 - fy) * tau[y0, x0] + fx * (1 - fy) * tau[y0, x0 + 1] + (1 - fx) * fy * tau[y0 + 1, x0]
-             + fx * fy * tau[y0 + 1, x0 + 1])
+    tau_c = _at_cell_centres(transmission(read_image(plan[0][1]), peak), uv, layout)
     k = halftone_exponent(half, scene.eevee.shadow_step_count)
     ev = shell.evaluated_get(bpy.context.evaluated_depsgraph_get()).data
     area = np.empty(len(ev.polygons))

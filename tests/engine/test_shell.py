@@ -1,13 +1,16 @@
 """The EEVEE shadow shell (ldrm_addon/shell.py): its cube reproduces the atlas lookup exactly, its levels are
 bounded and its bad input is refused."""
 
+import math
+
 import numpy as np
 import pytest
 
 from ldrm_addon.cubemap import FACE_NAMES, CubeLayout
 from ldrm_addon.errors import ParameterError
 from ldrm_addon.blackbody import LUMINANCE_REC709
-from ldrm_addon.shell import (BLACK, HALFTONE_EXPONENT, HALFTONE_HALVES, HALFTONE_MIN_BLUR, HALFTONE_MIN_EXPONENT,
+from ldrm_addon.shell import (BLACK, HALFTONE_EXPONENT, HALFTONE_HALVES, HALFTONE_MAX_CELLS, HALFTONE_MIN_BLUR,
+                              HALFTONE_MIN_EXPONENT, HALFTONE_PENUMBRA_CELLS,
                               REACH_FLOOR, reference_reach, TWIN_TEXEL_PIXELS, cell_reach, dot_side, film_pixel_radius,
                               halftone_cell_count, halftone_cells, halftone_exponent, near_exponent, reach_blocks,
                               reach_gain, shell_levels, shell_mesh, transmission, twin_resolution_limit,
@@ -237,6 +240,19 @@ def test_halftone_only_for_lights_whose_penumbra_spans_cells():
     big = HALFTONE_HALVES[-1]
     assert halftone_exponent(big, 6) < HALFTONE_MIN_EXPONENT and not uses_halftone(0.2 * big, big)
     assert halftone_cell_count(CubeLayout(16, 1)) == 16 and halftone_cell_count(CubeLayout(1024, 2)) == 64
+
+
+@pytest.mark.parametrize("spread", [0.1, 0.15, 0.2, 0.385, 0.83])
+def test_the_penumbra_spans_enough_cells_whatever_the_maps_size(spread):
+    for size in (8, 16, 40, 64, 256):
+        cells = halftone_cell_count(CubeLayout(size, 1), spread)
+        assert cells >= min(size, HALFTONE_MAX_CELLS)  # never coarser than the map
+        # the penumbra, spread of a face's half-width, spans HALFTONE_PENUMBRA_CELLS cells, or the most there are
+        assert spread * cells / 2 >= HALFTONE_PENUMBRA_CELLS - 1e-9 or cells == HALFTONE_MAX_CELLS
+        assert cells <= max(size, math.ceil(2 * HALFTONE_PENUMBRA_CELLS / spread))  # no more than that needs
+    for bad in (-0.1, np.nan, np.inf):
+        with pytest.raises(ParameterError, match="spread"):
+            halftone_cell_count(CubeLayout(16, 1), bad)
 
 
 @pytest.mark.parametrize("cells", [0, -3, 2.5, None])
