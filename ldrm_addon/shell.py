@@ -53,7 +53,11 @@ TWIN_TEXEL_PIXELS = 2.0
 # (a regular grid beats with the shadow map's texels: measured correlation 0.51 against 0.88).
 # The light's soft shadow blurs the squares together when it spans several cells: the penumbra seen through the
 # shell spans about radius / half-size (0.2 at the usual 5 radii, 6 cells of a 64-cell face).
-HALFTONE_MIN_BLUR = 0.1   # radius / half-size below this (hard or nearly hard lights): the transparent shell
+# radius / half-size up to this (hard or nearly hard lights): the transparent shell. The candle preset's 1 cm light
+# in its 10 cm shell (2 x its 5 cm shadow clip start) sits on it: with the halftone (3.2 cells a penumbra) its
+# level over its plain light came out 1.08 of Cycles', with the transparent shell 1.02. Compared with a margin
+# above float32 rounding, so that a ratio of a tenth gets the transparent shell whichever way float32 rounds it.
+HALFTONE_MIN_BLUR = 0.1
 HALFTONE_MAX_CELLS = 64   # cells per face edge at most (the penumbra spans 6+ of them at radius / half 0.2)
 # Cells the penumbra should span (the torch's 6 cm light in its 30 cm shell: 0.2 x 32 = 6.4 of 64): a face edge
 # gets at least 2 x this / (radius / half) cells, more than its map's texels where the map is coarse. With one
@@ -230,15 +234,17 @@ def shell_mesh(layout: CubeLayout) -> tuple[NDArray[np.float64], NDArray[np.int6
 
 def uses_halftone(radius: float, half: float, steps: int = 6) -> bool:
     """True when a light of ``radius`` with a shell of half-size ``half`` gets the halftone shell under a scene
-    shadow step count of ``steps``: its penumbra through the shell spans at least ``HALFTONE_MIN_BLUR`` of a face's
+    shadow step count of ``steps``: its penumbra through the shell spans more than ``HALFTONE_MIN_BLUR`` of a face's
     half-width, and EEVEE's response there is one the halftone can be opened for (``HALFTONE_MIN_EXPONENT``).
 
     >>> uses_halftone(0.06, 0.3), uses_halftone(0.0, 0.05), uses_halftone(0.004, 0.05), uses_halftone(0.1, 0.5, 16)
     (True, False, False, False)
+    >>> uses_halftone(0.01, 0.1), uses_halftone(0.011, 0.1)  # the candle preset: a tenth exactly
+    (False, True)
     >>> uses_halftone(0.06, 0.156), uses_halftone(0.25, 0.3)  # a torch 30 cm from a wall; a campfire's light
     (True, True)
     """
-    if not (radius > 0.0 and half > 0.0 and radius / half >= HALFTONE_MIN_BLUR):
+    if not (radius > 0.0 and half > 0.0 and radius / half > HALFTONE_MIN_BLUR * (1.0 + 1e-6)):
         return False
     return halftone_exponent(half, steps) >= HALFTONE_MIN_EXPONENT
 

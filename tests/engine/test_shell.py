@@ -233,6 +233,10 @@ def test_halftone_exponent_interpolates_the_table():
 def test_halftone_only_for_lights_whose_penumbra_spans_cells():
     assert uses_halftone(0.06, 0.3) and uses_halftone(0.01, 0.05)
     assert not uses_halftone(0.0, 0.05) and not uses_halftone(HALFTONE_MIN_BLUR * 0.05 * 0.99, 0.05)
+    # a tenth exactly (the candle preset: 1 cm in a 10 cm shell), in float64 and in Blender's float32
+    assert not uses_halftone(HALFTONE_MIN_BLUR * 0.1, 0.1)
+    assert not uses_halftone(float(np.float32(0.01)), float(np.float32(0.1)))
+    assert uses_halftone(HALFTONE_MIN_BLUR * 0.1 * 1.01, 0.1)
     # the response follows the shell's size, so a big light in a shell pressed close around it (a campfire's
     # 25 cm light at 1.2 radii) opens its cells as a small light in the same shell does
     assert uses_halftone(0.25, 0.3) and halftone_exponent(0.3, 6) == HALFTONE_EXPONENT[6][HALFTONE_HALVES.index(0.3)]
