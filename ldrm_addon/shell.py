@@ -59,11 +59,12 @@ TWIN_TEXEL_PIXELS = 2.0
 # above float32 rounding, so that a ratio of a tenth gets the transparent shell whichever way float32 rounds it.
 HALFTONE_MIN_BLUR = 0.1
 HALFTONE_MAX_CELLS = 64   # cells per face edge at most (the penumbra spans 6+ of them at radius / half 0.2)
-# Cells the penumbra should span (the torch's 6 cm light in its 30 cm shell: 0.2 x 32 = 6.4 of 64): a face edge
-# gets at least 2 x this / (radius / half) cells, more than its map's texels where the map is coarse. With one
-# cell per texel a calm map's 16 texels left a 2 cm light in a 10 cm shell 1.6 cells a penumbra, and its wall
-# showed the squares as dark spots.
-HALFTONE_PENUMBRA_CELLS = 6
+# Cells the penumbra should span at least: a face edge gets at least 2 x this / (radius / half) cells, more than
+# its map's texels where the map is coarse. With one cell per texel a calm map's 16 texels left a 2 cm light in a
+# 10 cm shell 1.6 cells a penumbra, and the candle sample's wall showed the squares as dark spots; at 4 (40
+# cells) the wall shows a faint mottle (residual against a 5 x 5 mean 0.0242 / 0.0198 at 8 / 32 samples), at 6
+# (60 cells) 0.0237 / 0.0181 for 2.25x the cells. 4 keeps the torch's 40-texel map at one cell a texel.
+HALFTONE_PENUMBRA_CELLS = 4
 # The viewport's halftone: a coarser set of cells in the same mesh, like a modifier's viewport level. Playback
 # costs about the number of cells (Blender 5.2, 2 cores: 4.1 ms a light a frame at 64, 1.1 ms at 32), and the
 # viewport's shadow keeps the light's mean and pattern with a coarser mottle (3 cells a penumbra at 5 radii).
@@ -255,8 +256,8 @@ def halftone_cell_count(layout: CubeLayout, spread: float = 0.0) -> int:
     most ``HALFTONE_MAX_CELLS``.
 
     >>> halftone_cell_count(CubeLayout(16, 1)), halftone_cell_count(CubeLayout(16, 1), 0.2)
-    (16, 60)
-    >>> halftone_cell_count(CubeLayout(40, 1), 0.385), halftone_cell_count(CubeLayout(16, 1), 0.1)
+    (16, 40)
+    >>> halftone_cell_count(CubeLayout(40, 1), 0.2), halftone_cell_count(CubeLayout(16, 1), 0.1)
     (40, 64)
     """
     if not (np.isfinite(spread) and spread >= 0.0):

@@ -215,10 +215,10 @@ def test_a_soft_light_gets_a_halftone_shell_sized_by_each_frames_map(ldrm, tmp_p
     uv = np.empty(3 * n, dtype=np.float32)
     me.attributes["ldrm_uv"].data.foreach_get("vector", uv)
     uv = uv.reshape(n, 3)
-    # a 16-texel map: 60 cells a face edge in renders, so that the 6 cm light's penumbra through its 30 cm shell
-    # spans 6; the viewport's 32 (what this depsgraph evaluates)
+    # a 16-texel map: 40 cells a face edge in renders, so that the 6 cm light's penumbra through its 30 cm shell
+    # spans 4 (ldrm_addon.shell.HALFTONE_PENUMBRA_CELLS); the viewport's 32 (what this depsgraph evaluates)
     shown = _in_viewport(me)
-    assert len(me.polygons) == 6 * 60 * 60 + 6 * 32 * 32 and shown.sum() == 6 * 32 * 32
+    assert len(me.polygons) == 6 * 40 * 40 + 6 * 32 * 32 and shown.sum() == 6 * 32 * 32
     full, uv = full[shown], uv[shown]
     got = []
     half = float(_managed(obj)["twin"].data["ldrm_shell_half"])  # EEVEE's response follows the shell's size
