@@ -6,23 +6,25 @@ import bpy
 from bpy.props import BoolProperty
 
 
+def _keep_changed(_prefs, _context):
+    """The next upkeep pass follows the new setting without waiting for a change (switched on: every light is
+    brought up to date)."""
+    from .operators import eevee_watch
+
+    eevee_watch.note_change()
+
+
 class LdrmPreferences(bpy.types.AddonPreferences):
     bl_idname = __package__
 
     keep_eevee_current: BoolProperty(
-        name="Keep EEVEE Up to Date", default=True,
+        name="Keep EEVEE Up to Date", default=True, update=_keep_changed,
         description="Re-make the EEVEE helpers of LDRM lights by the next render whenever the light, the camera "
                     "or the resolution changes (and after opening a file saved stale). Off: nothing is re-made by "
                     "itself; the EEVEE panel says what is stale and Set Up EEVEE updates it")
 
     def draw(self, context):
         self.layout.prop(self, "keep_eevee_current")
-
-
-def get_preferences():
-    """The add-on's preferences, or None where they cannot be read (the add-on is not enabled)."""
-    addon = bpy.context.preferences.addons.get(__package__)
-    return addon.preferences if addon is not None else None
 
 
 classes = (LdrmPreferences,)

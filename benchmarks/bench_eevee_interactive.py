@@ -10,7 +10,11 @@ Prints, per measurement, the median over ``--repeat`` tries, in milliseconds:
   Goal: at most 2 ms a torch, so 16 torches play at 24 fps;
 * move: one torch moved 1 cm, then the upkeep (``eevee_watch.update_scene``) that brings its helpers up to date
   (the twin's shadow detail, the halftone's near-wall reach). Goal: within 100 ms;
-* upkeep, nothing changed: ``update_scene`` on an up-to-date scene. Goal: under 2 ms a scene.
+* upkeep, nothing changed: in the interface the depsgraph handler's check (``eevee_watch.follows``) of what an
+  edit the upkeep does not follow updated (a mesh moved, its material changed, an object selected), timed on
+  Blender's own depsgraph updates, with the passes it asked for (none: no pass runs). Goal: under 2 ms a scene.
+  Then the pass itself on an up-to-date scene (``update_scene``), what an edit it follows costs before anything
+  is re-made, and what a render from the command line pays in ``render_pre``.
 """
 
 import argparse
@@ -79,6 +83,29 @@ def main(argv=None) -> int:
     scene.frame_set(1)
     watch.update_scene(scene)
     idle = _median_ms(lambda: watch.update_scene(scene), max(args.repeat, 20))
+    watch._scene_seen[scene.as_pointer()] = watch.scene_state(scene)  # as the interface's last pass left it
+    cube = next(o for o in scene.objects if o.type == "MESH" and o.name.startswith("Cube"))
+    cube.data.materials.append(bpy.data.materials.new("Paint"))
+    bpy.context.view_layer.update()
+    checks, asked = [], []
+
+    def handler(_scene, depsgraph):
+        t = time.perf_counter()
+        asked.append(watch.follows(depsgraph))
+        checks.append(1e3 * (time.perf_counter() - t))
+
+    edits = (lambda: setattr(cube, "location", (cube.location.x + 0.01, 1.0, 0.5)),
+             lambda: setattr(cube.active_material, "diffuse_color", (0.5, 0.5, 0.5, 1.0)),
+             lambda: cube.select_set(not cube.select_get()))
+    bpy.app.handlers.depsgraph_update_post.append(handler)
+    try:
+        for _ in range(max(args.repeat, 20)):
+            for edit in edits:
+                edit()
+                bpy.context.view_layer.update()
+    finally:
+        bpy.app.handlers.depsgraph_update_post.remove(handler)
+    check = statistics.median(checks)
     obj = torches[0]
 
     def move():
@@ -96,7 +123,9 @@ def main(argv=None) -> int:
     print(f"| frame change, helpers hidden | {hidden:.2f} | |")
     print(f"| frame change: the helpers' share, per torch | {(shown - hidden) / args.torches:.2f} | <= 2 |")
     print(f"| a torch moved 1 cm, upkeep | {moved:.1f} | <= 100 |")
-    print(f"| upkeep, nothing changed | {idle:.2f} | < 2 |")
+    print(f"| upkeep after an edit it does not follow: the check ({sum(asked)} passes asked of {len(asked)}) | "
+          f"{check:.3f} | < 2 |")
+    print(f"| upkeep pass, nothing to re-make | {idle:.2f} | |")
     return 0
 
 

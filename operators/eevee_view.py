@@ -258,12 +258,16 @@ def view_key(scene, users) -> str:
     where the light's users are (and the scene's shadow step count, which the halftone's exponent follows);
     frame-independent, so that a moving camera or light does not look changed on every frame (animated objects
     by their animation, :func:`place`)."""
-    r, cam = scene.render, scene.camera
-    parts = [r.resolution_x, r.resolution_y, r.resolution_percentage, r.pixel_aspect_x, r.pixel_aspect_y,
-             scene.frame_start, scene.frame_end, scene.eevee.shadow_step_count]
-    if cam is not None and cam.type == "CAMERA":
-        parts += [cam.name, _state(cam.data, _CAMERA_PATHS), place(cam)]
-    parts += [place(u) for u in users]
-    return repr(parts)
+    shot = _PASS.get(("shot", scene.as_pointer())) if _PASS is not None else None
+    if shot is None:  # the same for every light of the scene: once a pass
+        r, cam = scene.render, scene.camera
+        shot = [r.resolution_x, r.resolution_y, r.resolution_percentage, r.pixel_aspect_x, r.pixel_aspect_y,
+                scene.frame_start, scene.frame_end, scene.eevee.shadow_step_count]
+        if cam is not None and cam.type == "CAMERA":
+            shot += [cam.name, _state(cam.data, _CAMERA_PATHS), place(cam)]
+        shot = repr(shot)[:-1]
+        if _PASS is not None:
+            _PASS[("shot", scene.as_pointer())] = shot
+    return shot + "".join(", " + repr(place(u)) for u in users) + "]"
 
 

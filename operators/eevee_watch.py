@@ -19,9 +19,12 @@ the light stands. :func:`update_scene` finds what changed and does the least tha
 
 When it runs:
 
-* in the interface, ``depsgraph_update_post`` notes that something changed and a timer runs
-  :func:`update_scene` once nothing has changed for ``QUIET_S`` (a camera drag refreshes once, at the end). Data
-  may not change inside the depsgraph callback itself, and a timer runs on the main thread;
+* in the interface, ``depsgraph_update_post`` notes that something the upkeep follows changed
+  (:func:`follows`: a light, a camera, an empty, an action, a collection, a helper, or the scene's render
+  settings; not a selection, a mesh or a material) and a timer runs :func:`update_scene` once
+  nothing has changed for ``QUIET_S`` (a camera drag refreshes once, at the end). Data may not change inside the
+  depsgraph callback itself, and a timer runs on the main thread. Opening a file, undo and redo always
+  refresh;
 * before every render when Blender runs without a window (command line, render farm, the ``bpy`` module), in
   ``render_pre``: there timers never run, and the render runs on the main thread, so changing data before it is
   safe. In the interface ``render_pre`` runs on the render job's thread, where changing data is not; the timer
@@ -52,6 +55,12 @@ QUIET_S = 0.3  # seconds without a change before the interface refreshes (one re
 
 _last_change = 0.0
 _collections_changed = True  # a collection changed since the helpers last followed their torches
+_scene_seen: dict[int, tuple] = {}  # scene_state() of each scene at its last pass in the interface
+
+# Object types the upkeep never reads unless they carry a helper's tag: geometry. A torch parented to one, or
+# constrained to it, is itself in the depsgraph's updates when it moves.
+GEOMETRY_TYPES = frozenset(("MESH", "CURVE", "CURVES", "SURFACE", "META", "FONT", "POINTCLOUD", "VOLUME",
+                            "GREASEPENCIL", "GPENCIL", "LATTICE", "ARMATURE"))
 
 
 def needs_refit(light, scene=None) -> bool:
@@ -177,11 +186,10 @@ _reported: set[tuple[str, str]] = set()
 
 
 def enabled() -> bool:
-    """The add-on preference *Keep EEVEE Up to Date* (on when the preferences cannot be read)."""
-    from ..preferences import get_preferences
-
-    prefs = get_preferences()
-    return prefs is None or bool(prefs.keep_eevee_current)
+    """The add-on preference *Keep EEVEE Up to Date* (preferences.py; on when the preferences cannot be read: the
+    add-on is not enabled)."""
+    addon = bpy.context.preferences.addons.get(__package__.rpartition(".")[0])
+    return addon is None or bool(addon.preferences.keep_eevee_current)
 
 
 def _update_logged(scene, refresh: bool = True, collections: bool = True) -> bool:
@@ -209,9 +217,43 @@ def _tick():
     wm = bpy.context.window_manager
     for win in (wm.windows if wm is not None else []):
         with bpy.context.temp_override(window=win):  # the window gives the scene and view layer
+            _scene_seen[win.scene.as_pointer()] = scene_state(win.scene)
             if _update_logged(win.scene, enabled(), collections) and bpy.ops.ed.undo_push.poll():
                 bpy.ops.ed.undo_push(message="LDRM EEVEE upkeep")
     return None
+
+
+def scene_state(scene) -> tuple:
+    """What the upkeep reads from ``scene`` itself (its render engine, resolution, frame range, shadow step count,
+    camera and camera markers, and how many objects it has), so that a scene update that changed none of it (a
+    selection, the current frame) asks for no pass."""
+    r = scene.render
+    return (r.engine, r.resolution_x, r.resolution_y, r.resolution_percentage, r.pixel_aspect_x, r.pixel_aspect_y,
+            scene.frame_start, scene.frame_end, scene.eevee.shadow_step_count,
+            scene.camera.as_pointer() if scene.camera is not None else 0, len(scene.objects),
+            tuple((m.frame, m.camera.as_pointer() if m.camera is not None else 0)
+                  for m in scene.timeline_markers if m.camera is not None))
+
+
+def follows(depsgraph) -> bool:
+    """True when one of ``depsgraph``'s updates may need the upkeep: a light or a camera (object or data), an
+    empty (an instancer, a parent), an action (keys), a collection, an LDRM helper or flame plane, or a scene
+    whose :func:`scene_state` differs from its last pass's. Geometry, materials, images, node groups and a scene
+    update that changed nothing followed (a selection) need none: a torch moved through its
+    parent or a constraint is an update of its own."""
+    for u in depsgraph.updates:
+        idb = u.id.original if u.id is not None else None
+        if idb is None:
+            continue
+        if isinstance(idb, bpy.types.Object):
+            if idb.type not in GEOMETRY_TYPES or SHELL_TAG in idb or SPOT_TAG in idb or PLANE_TAG in idb:
+                return True
+        elif isinstance(idb, bpy.types.Scene):
+            if scene_state(idb) != _scene_seen.get(idb.as_pointer()):
+                return True
+        elif isinstance(idb, (bpy.types.Light, bpy.types.Camera, bpy.types.Action, bpy.types.Collection)):
+            return True
+    return False
 
 
 def note_change() -> bool:
@@ -230,9 +272,13 @@ def note_change() -> bool:
 def _on_depsgraph_update(scene, depsgraph=None):
     global _collections_changed
     if not bpy.app.background:  # without a window no timer runs; render_pre does the work there
-        if depsgraph is not None and any(isinstance(u.id, bpy.types.Collection) for u in depsgraph.updates):
+        if depsgraph is None:
+            note_change()
+            return
+        if any(isinstance(u.id, bpy.types.Collection) for u in depsgraph.updates):
             _collections_changed = True  # an object moved between collections, or a collection changed
-        note_change()
+        if follows(depsgraph):
+            note_change()
 
 
 @persistent
@@ -243,12 +289,14 @@ def _on_render_pre(scene, depsgraph=None):
 
 @persistent
 def _on_load_post(*_args):
-    """A file saved stale (by hand, or by an older LDRM) is brought up to date in the interface too."""
+    """A file saved stale (by hand, or by an older LDRM) is brought up to date in the interface too; so is the
+    file after an undo or redo step (which may restore helpers of another state than the lights')."""
+    _scene_seen.clear()
     _on_depsgraph_update(None)
 
 
 _HANDLERS = (("depsgraph_update_post", _on_depsgraph_update), ("render_pre", _on_render_pre),
-             ("load_post", _on_load_post))
+             ("load_post", _on_load_post), ("undo_post", _on_load_post), ("redo_post", _on_load_post))
 
 
 def register():

@@ -59,7 +59,8 @@ def test_remove_eevee_helpers_of_all_lights_needs_no_active_light(ldrm, tmp_path
 
 
 def test_the_upkeep_preference_switches_the_automatic_refresh_off(ldrm, tmp_path):
-    """Off, a render changes nothing (the panel says what is stale); on again, the next render refreshes."""
+    """Off, a render changes nothing (the panel says what is stale); on again, the interface's timer refreshes
+    without waiting for another change."""
     prefs = bpy.context.preferences.addons[ldrm.__name__].preferences
     scene, obj = _baked_light(tmp_path, frames=(1, 1))
     assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
@@ -74,10 +75,18 @@ def test_the_upkeep_preference_switches_the_automatic_refresh_off(ldrm, tmp_path
         assert ldrm.operators.eevee.is_stale(obj.data)
         bpy.context.evaluated_depsgraph_get().update()
         assert all(o.hide_render for o in obj.children)  # the helpers hide themselves from Cycles
+        if bpy.app.timers.is_registered(watch._tick):
+            bpy.app.timers.unregister(watch._tick)
     finally:
         prefs.keep_eevee_current = True
     assert watch.enabled()
-    watch._on_render_pre(scene)
+    try:  # switched on, the interface's timer brings the light up to date without waiting for a change
+        assert bpy.app.timers.is_registered(watch._tick)
+    finally:
+        if bpy.app.timers.is_registered(watch._tick):
+            bpy.app.timers.unregister(watch._tick)
+    watch._last_change = 0.0
+    assert watch._tick() is None
     assert not ldrm.operators.eevee.is_stale(obj.data)
 
 

@@ -514,6 +514,50 @@ def test_the_interface_timer_refreshes_once_the_changes_stop(ldrm, tmp_path):
     assert _twin_data().shadow_maximum_resolution == pytest.approx(2 * first, rel=1e-6)
 
 
+def test_the_interface_upkeep_runs_only_for_what_it_follows(ldrm, tmp_path):
+    """The interface's depsgraph handler asks for a pass (``eevee_watch.follows``) after a change the upkeep
+    follows, and for none after a selection, a frame change, a moved wall or an edited material: Blender's own
+    depsgraph updates of each change, read by a handler as the add-on's reads them."""
+    watch = ldrm.operators.eevee_watch
+    scene, obj = _room(tmp_path)
+    assert bpy.ops.ldrm.bake() == {"FINISHED"}
+    assert bpy.ops.ldrm.eevee_enable() == {"FINISHED"}
+    holder = bpy.data.objects.new("Holder", None)
+    scene.collection.objects.link(holder)
+    obj.parent = holder
+    wall = bpy.data.objects["Room"]
+    seen = []
+
+    def handler(_scene, depsgraph):
+        seen.append(watch.follows(depsgraph))
+
+    def asks(change, reported=True) -> bool:
+        watch._last_change = 0.0
+        assert watch._tick() is None  # a pass, as the timer runs it: the scene's state is recorded
+        bpy.context.view_layer.update()  # what the pass itself changed
+        seen.clear()
+        change()
+        bpy.context.view_layer.update()
+        assert bool(seen) == reported, "Blender reported updates other than expected"
+        return any(seen)
+
+    bpy.app.handlers.depsgraph_update_post.append(handler)
+    try:
+        assert not asks(lambda: setattr(wall, "location", (0.0, 0.0, 0.01)))
+        assert not asks(lambda: setattr(wall.active_material, "diffuse_color", (0.5, 0.5, 0.5, 1.0)))
+        assert not asks(lambda: wall.select_set(True))
+        assert not asks(lambda: scene.frame_set(2), reported=False)  # a frame change calls no handler
+        assert asks(lambda: setattr(obj, "location", (0.0, 0.1, 0.0)))
+        assert asks(lambda: setattr(holder, "location", (0.0, 0.0, 0.1)))  # the torch moves with its parent
+        assert asks(lambda: setattr(obj.data, "energy", 250.0))
+        assert asks(lambda: setattr(scene.camera.data, "lens", 12.0))
+        assert asks(lambda: setattr(scene.render, "resolution_percentage", 50))
+        assert asks(lambda: setattr(scene.eevee, "shadow_step_count", 3))
+        assert asks(lambda: scene.collection.objects.unlink(holder))
+    finally:
+        bpy.app.handlers.depsgraph_update_post.remove(handler)
+
+
 # A fill light behind a torch-sized shell (30 cm half-size) cast its shadow on the floor: 10.8 % of the pixels
 # more than 5 % darker at 96 x 96 (looked at: a grainy dark patch); in this test (48 x 48) with the fill light's
 # links removed 13.9 % at 2 samples (14.0 % at 4, 6.2 % at 1); with them, 0.0 % (what could be left is grain).
