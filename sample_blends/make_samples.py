@@ -10,12 +10,16 @@ OLDEST supported Blender line, so every supported line opens them without a "new
 
 Materials are procedural and nothing is packed, so the files stay small (compressed).
 
-The scenes reference no baked files; open one and press Bake LDRM (or run scripts/render_sample.py).
+The scenes reference no baked files; open one and press Bake LDRM (or run scripts/render_sample.py). Each has a
+"Bounce Light" volume probe over its room, baked once for EEVEE (Cycles ignores it): EEVEE's screen-space ray
+tracing finds only the bounce light the camera sees, so without it EEVEE's picture is a quarter darker.
 """
 
 import math
 import os
+import shutil
 import sys
+import tempfile
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "scripts"))
 from blender_env import bpy, exit_process, install_extension  # noqa: E402
@@ -89,7 +93,9 @@ def cylinder(name, radius, depth, location, mat, rotation=(0, 0, 0), vertices=24
     obj = bpy.context.active_object
     obj.name = name
     obj.data.materials.append(mat)
-    bpy.ops.object.shade_smooth()
+    # smooth sides, flat caps: smooth rims would tilt the side's normals towards a light above the cap, which
+    # Cycles then lights through the cap (it shades by normal) and EEVEE shadows (by geometry)
+    bpy.ops.object.shade_smooth_by_angle(angle=math.radians(60.0))
     return obj
 
 
@@ -111,7 +117,7 @@ def render_settings(scene, res=(480, 270), samples=48):
     scene.frame_start, scene.frame_end = 1, 48
     scene.render.image_settings.file_format = "PNG"
     # EEVEE (an artist may switch): screen-space ray tracing with fast GI, so the bounce light that Cycles' diffuse
-    # bounces give shows there too (without it the candle's body, lit only by bounces, renders black)
+    # bounces give shows there too
     scene.eevee.use_raytracing = True
     scene.eevee.ray_tracing_method = "SCREEN"
     scene.eevee.use_fast_gi = True
@@ -200,6 +206,7 @@ def make_torch_corridor(path):
     scene.camera = cam_obj
     bpy.context.view_layer.objects.active = scene.objects["Torch"]
     bpy.ops.wm.save_as_mainfile(filepath=path, compress=True)
+    bake_bounce_probe(path, (-width / 2, -length / 2, 0.0), (width / 2, length / 2, height))
     print(f"wrote {path}")
 
 
@@ -273,6 +280,7 @@ def make_candle_table(path):
     camera(scene, (0.0, -1.1, 1.2), (72, 0, 0), 28.0)
     bpy.context.view_layer.objects.active = scene.objects["Candle"]
     bpy.ops.wm.save_as_mainfile(filepath=path, compress=True)
+    bake_bounce_probe(path, (-w / 2, -d / 2, 0.0), (w / 2, d / 2, h))
     print(f"wrote {path}")
 
 
@@ -327,7 +335,51 @@ def make_campfire(path):
     camera(scene, (0.3, -4.2, 1.5), (78, 0, 4), 24.0)
     bpy.context.view_layer.objects.active = scene.objects["Fire 0"]
     bpy.ops.wm.save_as_mainfile(filepath=path, compress=True)
+    bake_bounce_probe(path, (-5.0, -5.0, 0.0), (5.0, 5.0, 3.0), cell=0.45)  # the camp: fire, stones, tent, trees
     print(f"wrote {path}")
+
+
+PROBE_CELL = 0.3      # m between a volume probe's samples
+PROBE_MAX = 16        # samples along an axis at most (the bake's time goes with their number)
+PROBE_FRAME = 12      # the frame whose light the probe keeps (the docs' frame)
+
+
+def bake_bounce_probe(path, lo, hi, cell=PROBE_CELL):
+    """Add a volume probe filling the box ``lo``..``hi`` to the saved scene at ``path`` and bake it as an artist
+    would for EEVEE: in a copy whose LDRM lights are baked and set up for EEVEE at ``PROBE_FRAME``, so the probe
+    keeps their colour and power. Only the probe comes back into the scene, which stays free of baked files."""
+    from bl_ext.user_default.ldrm import compat
+
+    tmp = tempfile.mkdtemp(prefix="ldrm-probe-")
+    copy = os.path.join(tmp, os.path.basename(path))
+    try:
+        shutil.copyfile(path, copy)
+        bpy.ops.wm.open_mainfile(filepath=copy)
+        scene = bpy.context.scene
+        scene.frame_start = scene.frame_end = PROBE_FRAME
+        assert bpy.ops.ldrm.bake(all_lights=True) == {"FINISHED"}
+        assert bpy.ops.ldrm.eevee_enable(all_lights=True) == {"FINISHED"}
+        scene.render.engine = compat.EEVEE
+        scene.frame_set(PROBE_FRAME)
+        size = [b - a for a, b in zip(lo, hi)]
+        bpy.ops.object.lightprobe_add(type="VOLUME", location=tuple((a + b) / 2 for a, b in zip(lo, hi)))
+        probe = bpy.context.active_object
+        probe.name = probe.data.name = "Bounce Light"
+        probe.scale = tuple(d / 2 for d in size)
+        probe.data.resolution_x, probe.data.resolution_y, probe.data.resolution_z = (
+            max(4, min(PROBE_MAX, math.ceil(d / cell))) for d in size)
+        probe.data.capture_emission = False  # the flame sprites' glow is their own, not bounce light
+        with bpy.context.temp_override(object=probe, active_object=probe, selected_objects=[probe]):
+            assert bpy.ops.object.lightprobe_cache_bake(subset="ACTIVE") == {"FINISHED"}
+        bpy.ops.wm.save_mainfile()
+        bpy.ops.wm.open_mainfile(filepath=path)
+        with bpy.data.libraries.load(copy, link=False) as (src, dst):
+            dst.objects = ["Bounce Light"]
+        bpy.context.scene.collection.objects.link(dst.objects[0])
+        bpy.ops.wm.save_mainfile(compress=True)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    print(f"baked the bounce light probe of {path}")
 
 
 SAMPLES = {"torch_corridor.blend": make_torch_corridor, "candle_table.blend": make_candle_table,

@@ -178,6 +178,12 @@ def test_sample_scene_opens_and_bakes(ldrm, tmp_path, name):
     lights = ldrm.operators.common.ldrm_light_objects(scene)
     assert lights, f"{name} has no LDRM light"
     assert scene.camera is not None
+    # EEVEE's bounce light: a volume probe around every LDRM light and the camera
+    probe = scene.objects["Bounce Light"]
+    assert probe.type == "LIGHT_PROBE" and probe.data.type == "VOLUME"
+    inside = probe.matrix_world.inverted()
+    for obj in lights + [scene.camera]:
+        assert all(abs(c) <= 1.0 for c in inside @ obj.matrix_world.translation), f"{obj.name} is outside the probe"
     scene.frame_start, scene.frame_end = 1, 2
     for obj in lights:
         s = obj.data.ldrm
@@ -198,7 +204,7 @@ def test_sample_scene_opens_and_bakes(ldrm, tmp_path, name):
 
 
 # The campfire in EEVEE against Cycles: each engine's LDRM render over its own plain lights' (direct light only,
-# no flames), EEVEE over Cycles. Measured here 1.032 (1.099 / 1.065) with the halftone in its lights' close
+# no flames), EEVEE over Cycles. Measured here 1.019 (1.085 / 1.065) with the halftone in its lights' close
 # shells; 0.948 with the transparent shell, 0.74 with the halftone opened for the lights' radius, not their shells.
 SAMPLE_LEVEL_TOL = 0.15
 
@@ -228,6 +234,7 @@ def test_the_campfire_sample_renders_in_eevee_at_cycles_level(ldrm, tmp_path):
         else:
             eevee_settings(scene, res=res, samples=4)
             scene.eevee.use_raytracing = scene.eevee.use_fast_gi = False  # direct light, as Cycles' 0 bounces
+            bpy.data.objects.remove(scene.objects["Bounce Light"])  # and none of the probe's baked bounce
         on = bh.luminance(bh.render(tmp_path / f"{engine}_ldrm.exr", frame=12))
         for obj in lights:
             obj.data.ldrm.enabled = False
