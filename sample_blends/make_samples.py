@@ -342,12 +342,16 @@ def make_campfire(path):
 PROBE_CELL = 0.3      # m between a volume probe's samples
 PROBE_MAX = 16        # samples along an axis at most (the bake's time goes with their number)
 PROBE_FRAME = 12      # the frame whose light the probe keeps (the docs' frame)
+# The probe's box reaches this far past the room's surfaces: its samples on a wall are invalid, and the room's
+# edge would blend with them (the corridor in 5.2: EEVEE at 0.76 of Cycles' level, 0.84 padded).
+PROBE_PAD = 0.2       # m
 
 
 def bake_bounce_probe(path, lo, hi, cell=PROBE_CELL):
-    """Add a volume probe filling the box ``lo``..``hi`` to the saved scene at ``path`` and bake it as an artist
-    would for EEVEE: in a copy whose LDRM lights are baked and set up for EEVEE at ``PROBE_FRAME``, so the probe
-    keeps their colour and power. Only the probe comes back into the scene, which stays free of baked files."""
+    """Add a volume probe over the box ``lo``..``hi`` (and ``PROBE_PAD`` past it) to the saved scene at ``path``
+    and bake it as an artist would for EEVEE: in a copy whose LDRM lights are baked and set up for EEVEE at
+    ``PROBE_FRAME``, so the probe keeps their colour and power. Only the probe comes back into the scene, which
+    stays free of baked files."""
     from bl_ext.user_default.ldrm import compat
 
     tmp = tempfile.mkdtemp(prefix="ldrm-probe-")
@@ -365,7 +369,7 @@ def bake_bounce_probe(path, lo, hi, cell=PROBE_CELL):
         bpy.ops.object.lightprobe_add(type="VOLUME", location=tuple((a + b) / 2 for a, b in zip(lo, hi)))
         probe = bpy.context.active_object
         probe.name = probe.data.name = "Bounce Light"
-        probe.scale = tuple(d / 2 for d in size)
+        probe.scale = tuple(d / 2 + PROBE_PAD for d in size)
         probe.data.resolution_x, probe.data.resolution_y, probe.data.resolution_z = (
             max(4, min(PROBE_MAX, math.ceil(d / cell))) for d in size)
         probe.data.capture_emission = False  # the flame sprites' glow is their own, not bounce light
